@@ -1,0 +1,32 @@
+# railhunt: the entry points. Every target creates the virtual environment first.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed-stamp
+
+.PHONY: install generate test run bench lint clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+generate: $(STAMP)
+	PYTHONHASHSEED=0 $(PY) -m derivation generate
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+run: $(STAMP)
+	$(PY) -m railhunt.sweep
+
+bench: $(STAMP)
+	$(PY) -m benchmarks
+
+lint: $(STAMP)
+	$(PY) -m compileall -q derivation railhunt tests
+
+clean:
+	rm -rf $(VENV) build *.egg-info

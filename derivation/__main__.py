@@ -1,0 +1,61 @@
+"""Command line of the derivation: ``python -m derivation {generate,latex}``.
+
+    python -m derivation generate [--out DIR]
+    python -m derivation latex --dof {6,14,20,21} --creep {linear,nonlinear} [--document]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from derivation.lowering import UnknownSymbolError
+from derivation.model import CREEPS, DOFS
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m derivation", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="command", required=True)
+    gen = sub.add_parser("generate", help="write the kernels, manifest and LaTeX")
+    gen.add_argument("--out", type=Path, default=None,
+                     help="output folder (default: generated/ of this repository)")
+    lx = sub.add_parser("latex", help="print a model's equations in LaTeX")
+    lx.add_argument("--dof", type=int, choices=DOFS, default=21)
+    lx.add_argument("--creep", choices=CREEPS, default="nonlinear")
+    lx.add_argument("--document", action="store_true",
+                    help="print a complete, compilable LaTeX document")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit as exc:  # argparse has printed the message
+        return int(exc.code or 0)
+    if args.command == "latex":
+        from derivation import latex
+        text = latex.document(args.dof, args.creep) if args.document else \
+            latex.fragment(args.dof, args.creep)
+        sys.stdout.write(text)
+        return 0
+    from derivation.codegen import generate
+    from railhunt.sourcehash import GENERATED_DIR
+    out = args.out or GENERATED_DIR
+    start = time.perf_counter()
+    try:
+        written = generate(out)
+    except UnknownSymbolError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"error: cannot write {out}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {len(written)} files to {out} in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,259 @@
+"""Equations of motion of the 21-DOF model and its 20, 14 and 6-DOF reductions.
+
+The 21-DOF model is assembled from the named forces and moments of
+:mod:`derivation.forces`: trucks (1)-(4), car body (5)-(9), wheelsets (36)-(37) with
+nonlinear creep or (38)-(39) with linear creep (``alpha = 1``). Every reduced model is
+obtained from it by substitution: the removed coordinates and their rates are set to
+zero and their equations dropped (MODEL.md, "Coordinates").
+
+:func:`build_model` hands the lowering step a frozen :class:`ModelDescription`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+
+from derivation import forces as F
+from derivation.forces import LIBRARY, resolve, sym
+from derivation.params import KERNEL_PARAMS
+from derivation.symbols import COORD, COORDINATES_21, PARAM, TRUCKS, WHEELSETS, q, qd, qdd
+
+P = PARAM
+DOFS = (6, 14, 20, 21)
+CREEPS = ("linear", "nonlinear")
+
+_REMOVED_14 = {"z_t1", "phi_t1", "z_t2", "phi_t2", "z_c", "phi_c"}
+
+#: The coordinates of each model, in the 21-DOF state order.
+MODEL_COORDINATES: dict[int, tuple[str, ...]] = {
+    21: COORDINATES_21,
+    20: tuple(c for c in COORDINATES_21 if c != "theta_c"),
+    14: tuple(c for c in COORDINATES_21 if c != "theta_c" and c not in _REMOVED_14),
+    6: ("y_w11", "psi_w11", "y_w12", "psi_w12", "y_t1", "psi_t1"),
+}
+
+
+@dataclass(frozen=True)
+class Motion:
+    """One equation of motion as the paper prints it.
+
+    Attributes:
+        coord: the coordinate whose acceleration it determines.
+        eq: the paper's equation number.
+        lhs, rhs: the two sides; the left contains the acceleration symbol linearly,
+            the right may contain symbols of named forces and of ``alpha_ij``.
+        note: the MODEL.md reading applied, if any.
+    """
+
+    coord: str
+    eq: str
+    lhs: sp.Expr
+    rhs: sp.Expr
+    note: str = ""
+
+    def acceleration(self) -> sp.Expr:
+        """The acceleration solved from ``lhs = rhs`` (it enters linearly)."""
+        acc = qdd(self.coord)
+        expr = self.lhs - self.rhs
+        coeff = sp.diff(expr, acc)
+        return -expr.xreplace({acc: 0}) / coeff
+
+
+def _body_motions() -> list[Motion]:
+    V, kappa, phise, g = P["V"], P["kappa"], P["phise"], P["g"]
+    mt, mc = P["mt"], P["mc"]
+    lateral = V**2 * kappa / g - phise
+    vertical = 1 + V**2 * kappa / g * phise
+    out = []
+    for i in TRUCKS:
+        out += [
+            Motion(f"y_t{i}", "1", mt * qdd(f"y_t{i}"), sym(f"F_syt{i}") + lateral * mt * g),
+            Motion(f"z_t{i}", "2", mt * qdd(f"z_t{i}"), sym(f"F_szt{i}") - vertical * mt * g),
+            Motion(f"phi_t{i}", "3", P["Itx"] * qdd(f"phi_t{i}"), sym(f"M_sxt{i}")),
+            Motion(f"psi_t{i}", "4", P["Itz"] * qdd(f"psi_t{i}"), sym(f"M_szt{i}"), "E1"),
+        ]
+    out += [
+        Motion("y_c", "5", mc * qdd("y_c"), sym("F_syc") + lateral * mc * g),
+        Motion("z_c", "6", mc * qdd("z_c"), sym("F_szc") - vertical * mc * g),
+        Motion("phi_c", "7", P["Icx"] * qdd("phi_c"), sym("M_sxc")),
+        Motion("theta_c", "8", P["Icy"] * qdd("theta_c"), sym("M_syc"), "E8"),
+        Motion("psi_c", "9", P["Icz"] * qdd("psi_c"), sym("M_szc")),
+    ]
+    return out
+
+
+def alpha_symbol(i: int, j: int) -> sp.Symbol:
+    return sym(f"alpha_{i}{j}")
+
+
+def _wheelset_motions(i: int, j: int, alpha: sp.Expr, eqs: tuple[str, str]) -> list[Motion]:
+    """(36)-(37) with saturation ``alpha``; with ``alpha = 1`` they are (38)-(39)."""
+    V, kappa, phise, g = P["V"], P["kappa"], P["phise"], P["g"]
+    mw, r0, a, lam = P["mw"], P["r0"], P["a"], P["lam"]
+    f11, f12, f22, f33 = P["f11"], P["f12"], P["f22"], P["f33"]
+    W_ext = F.W_ext
+    ij = f"{i}{j}"
+    y, yd, psi, psid = q(f"y_w{ij}"), qd(f"y_w{ij}"), q(f"psi_w{ij}"), qd(f"psi_w{ij}")
+    load = F.NORMAL_LOAD
+    lateral = Motion(
+        f"y_w{ij}", eqs[0], mw * (qdd(f"y_w{ij}") - V**2 * kappa),
+        -2 * alpha * f11 / V * (yd - V * psi) - 2 * alpha * f12 / V * (psid - V * kappa)
+        - 2 * r0 * alpha * f11 / V * (lam / a) * yd - load * (lam / a) * y
+        - (W_ext + mw * g) * phise + V**2 * W_ext * kappa / g + sym(f"F_sy{ij}"))
+    yaw = Motion(
+        f"psi_w{ij}", eqs[1], P["Iwz"] * qdd(f"psi_w{ij}"),
+        -2 * a * lam * alpha * f33 / r0 * y + 2 * alpha * f12 / V * yd
+        - (P["Iwy"] * V / r0 - 2 * r0 * alpha * f12 / V) * (lam / a) * yd
+        - 2 * alpha * f12 * psi + load * a * lam * psi + sym(f"M_sz{ij}")
+        - (2 * a**2 * alpha * f33 / V + 2 * alpha * f22 / V) * psid
+        + 2 * alpha * kappa * (a**2 * f33 + f22))
+    return [lateral, yaw]
+
+
+def motions(creep: str) -> dict[str, Motion]:
+    """Every equation of motion of the 21-DOF model, by coordinate."""
+    _check_creep(creep)
+    out: dict[str, Motion] = {}
+    for i in TRUCKS:
+        for j in WHEELSETS:
+            if creep == "nonlinear":
+                pair = _wheelset_motions(i, j, alpha_symbol(i, j), ("36", "37"))
+            else:
+                pair = _wheelset_motions(i, j, sp.Integer(1), ("38", "39"))
+            out.update({m.coord: m for m in pair})
+    out.update({m.coord: m for m in _body_motions()})
+    return {c: out[c] for c in COORDINATES_21}
+
+
+@dataclass(frozen=True)
+class Intermediate:
+    """A named intermediate quantity evaluated before the outputs of a kernel.
+
+    Attributes:
+        symbol: the symbol standing for it in later expressions.
+        expr: its definition in states, parameters and earlier intermediates.
+        partials: if given, the derivative rule used instead of differentiating
+            ``expr``: total derivative = sum of ``partials[s] * d(s)``.
+        eq: the paper's equation number.
+    """
+
+    symbol: sp.Symbol
+    expr: sp.Expr
+    eq: str
+    partials: tuple[tuple[sp.Symbol, sp.Expr], ...] | None = None
+
+
+@dataclass(frozen=True)
+class ModelDescription:
+    """What the model builder hands to the lowering step.
+
+    Attributes:
+        name: module name, e.g. ``dof20_nonlinear``.
+        dof, creep: which model.
+        states: state symbols ``x = [q; qdot]``.
+        params: kernel parameter symbols, in kernel order.
+        intermediates: ordered intermediate definitions.
+        residual: ``f(x)``, one expression per state.
+        residual_eqs: the paper equation each residual row comes from.
+        creep_outputs: ``beta_ij`` of each wheelset, for the validity checks.
+        creep_names: their names.
+    """
+
+    name: str
+    dof: int
+    creep: str
+    states: tuple[sp.Symbol, ...]
+    params: tuple[sp.Symbol, ...]
+    intermediates: tuple[Intermediate, ...]
+    residual: tuple[sp.Expr, ...]
+    residual_eqs: tuple[str, ...]
+    creep_outputs: tuple[sp.Expr, ...]
+    creep_names: tuple[str, ...]
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return tuple(s.name for s in self.states)
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.params)
+
+    def expanded(self, exprs) -> list[sp.Expr]:
+        """``exprs`` with every intermediate substituted (states and parameters only)."""
+        out = list(exprs)
+        for item in reversed(self.intermediates):
+            out = [e.xreplace({item.symbol: item.expr}) for e in out]
+        return out
+
+
+def _check_creep(creep: str) -> None:
+    if creep not in CREEPS:
+        raise ValueError(f"unknown creep model {creep!r}; choose from {', '.join(CREEPS)}")
+
+
+def wheelsets_of(dof: int) -> list[tuple[int, int]]:
+    coords = MODEL_COORDINATES[dof]
+    return [(i, j) for i in TRUCKS for j in WHEELSETS if f"y_w{i}{j}" in coords]
+
+
+def _creep_intermediates(i: int, j: int) -> list[Intermediate]:
+    """Kalker forces, their norms, beta (18)-(19) and alpha (17) of wheelset ij."""
+    ij = f"{i}{j}"
+    items = []
+    for key in (f"Fs_Lx{ij}", f"Fs_Ly{ij}", f"Fs_Rx{ij}", f"Fs_Ry{ij}"):
+        # expanded: 1 + a kappa - r_L/r0 cancels exactly to a kappa - lam y/r0
+        items.append(Intermediate(sym(key), sp.expand(resolve(sym(key))), LIBRARY[key].eq))
+    for k in "LR":
+        fx, fy, norm = sym(f"Fs_{k}x{ij}"), sym(f"Fs_{k}y{ij}"), sym(f"Fn_{k}{ij}")
+        # d|F| = (Fx dFx + Fy dFy) / |F|, taken as 0 where |F| = 0 (a subgradient):
+        # the norm is not differentiable there and the kernel must not return NaN.
+        inv = sp.Piecewise((1 / norm, norm > 0), (0, True))
+        items.append(Intermediate(norm, sp.sqrt(fx**2 + fy**2), "19",
+                                  partials=((fx, fx * inv), (fy, fy * inv))))
+    keep = frozenset({f"Fn_L{ij}", f"Fn_R{ij}"})
+    items.append(Intermediate(sym(f"beta_{ij}"), resolve(sym(f"beta_{ij}"), keep), "18"))
+    items.append(Intermediate(alpha_symbol(i, j), LIBRARY[f"alpha_{ij}"].expr, "17"))
+    return items
+
+
+def build_model(dof: int, creep: str) -> ModelDescription:
+    """Assemble the ``dof``-DOF model with ``creep`` creep from the 21-DOF equations.
+
+    Raises:
+        ValueError: for an unknown ``dof`` or ``creep``.
+    """
+    if dof not in MODEL_COORDINATES:
+        raise ValueError(f"unknown model size {dof}; choose from {DOFS}")
+    _check_creep(creep)
+    coords = MODEL_COORDINATES[dof]
+    removed = [c for c in COORDINATES_21 if c not in coords]
+    zero = {s: sp.Integer(0) for c in removed for s in (q(c), qd(c))}
+    all_motions = motions(creep)
+    keep = frozenset(f"alpha_{i}{j}" for i in TRUCKS for j in WHEELSETS)
+
+    accelerations, eqs = [], []
+    for c in coords:
+        m = all_motions[c]
+        accelerations.append(resolve(m.acceleration(), keep).xreplace(zero))
+        eqs.append(m.eq)
+    residual = tuple([qd(c) for c in coords] + accelerations)
+    residual_eqs = tuple(["rate"] * len(coords) + eqs)
+
+    intermediates: list[Intermediate] = []
+    for i, j in wheelsets_of(dof):
+        intermediates += _creep_intermediates(i, j)
+    creep_outputs = tuple(sym(f"beta_{i}{j}") for i, j in wheelsets_of(dof))
+    return ModelDescription(
+        name=f"dof{dof}_{creep}", dof=dof, creep=creep,
+        states=tuple([q(c) for c in coords] + [qd(c) for c in coords]),
+        params=tuple(P[p.name] for p in KERNEL_PARAMS),
+        intermediates=tuple(intermediates), residual=residual, residual_eqs=residual_eqs,
+        creep_outputs=creep_outputs,
+        creep_names=tuple(f"beta_{i}{j}" for i, j in wheelsets_of(dof)),
+    )
+
+
+def coordinate_latex(name: str) -> str:
+    return COORD[name].latex

@@ -1,0 +1,127 @@
+"""The one place that loads generated kernels.
+
+The manifest (``generated/manifest.json``) is checked once, before any generated
+module is imported: the derivation sources must hash to the value the kernels were
+generated from, and each module file must be the one the generator wrote. Anything
+else is a :class:`StaleKernelsError` that says to run ``make generate``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Callable
+
+from railhunt.sourcehash import DERIVATION_DIR, GENERATED_DIR, file_hash, source_hash
+
+DOFS = (6, 14, 20, 21)
+CREEPS = ("linear", "nonlinear")
+REGENERATE = "run `make generate`"
+
+
+class StaleKernelsError(RuntimeError):
+    """generated/ is missing, damaged or out of date with derivation/."""
+
+
+def check_manifest(generated_dir: Path = GENERATED_DIR,
+                   derivation_dir: Path | None = DERIVATION_DIR) -> dict:
+    """Read and verify the manifest of ``generated_dir``.
+
+    Args:
+        generated_dir: folder of the generated modules.
+        derivation_dir: the derivation sources to compare with; skipped if None or
+            absent (an installed copy without sources).
+
+    Returns:
+        The manifest.
+
+    Raises:
+        StaleKernelsError: with the reason and the fix.
+    """
+    path = generated_dir / "manifest.json"
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise StaleKernelsError(f"{path} is missing: {REGENERATE}") from None
+    except (OSError, ValueError) as exc:
+        raise StaleKernelsError(f"{path} cannot be read ({exc}): {REGENERATE}") from None
+    if derivation_dir is not None and derivation_dir.is_dir():
+        current = source_hash(derivation_dir)
+        if manifest.get("source_hash") != current:
+            raise StaleKernelsError(
+                "generated/ is stale: the derivation sources changed since the kernels "
+                f"were generated (manifest {str(manifest.get('source_hash'))[:12]}, "
+                f"sources {current[:12]}): {REGENERATE}")
+    for name, entry in manifest.get("modules", {}).items():
+        module_path = generated_dir / entry["file"]
+        if not module_path.is_file():
+            raise StaleKernelsError(f"{module_path} is missing: {REGENERATE}")
+        if file_hash(module_path) != entry["sha256"]:
+            raise StaleKernelsError(
+                f"{module_path} differs from what the generator wrote (edited by hand?): "
+                f"{REGENERATE}")
+    return manifest
+
+
+@lru_cache(maxsize=1)
+def manifest() -> dict:
+    """The verified manifest of this repository's generated/ (checked once)."""
+    return check_manifest()
+
+
+@dataclass(frozen=True)
+class Kernels:
+    """The compiled kernels of one model and their descriptions.
+
+    ``residual(x, p, out)``, ``jacobian(x, p, out)`` and ``beta(x, p, out)`` follow the
+    calling convention of the generated modules.
+    """
+
+    name: str
+    dof: int
+    creep: str
+    state_names: tuple[str, ...]
+    param_names: tuple[str, ...]
+    creep_names: tuple[str, ...]
+    residual: Callable
+    jacobian: Callable
+    beta: Callable
+
+    @property
+    def n_states(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def n_coords(self) -> int:
+        return len(self.state_names) // 2
+
+
+def module_name(dof: int, creep: str) -> str:
+    return f"dof{dof}_{creep}"
+
+
+@lru_cache(maxsize=None)
+def load(dof: int, creep: str) -> Kernels:
+    """The kernels of the ``dof``-DOF model with ``creep`` creep.
+
+    Raises:
+        ValueError: unknown ``dof`` or ``creep``.
+        StaleKernelsError: generated/ is missing or stale.
+    """
+    if dof not in DOFS:
+        raise ValueError(f"unknown --dof {dof}; choose from {', '.join(map(str, DOFS))}")
+    if creep not in CREEPS:
+        raise ValueError(f"unknown --creep {creep!r}; choose from {', '.join(CREEPS)}")
+    man = manifest()
+    name = module_name(dof, creep)
+    entry = man["modules"].get(name)
+    if entry is None:
+        raise StaleKernelsError(f"generated/ has no module {name}: {REGENERATE}")
+    module = importlib.import_module(f"generated.{name}")
+    if module.SOURCE_HASH != man["source_hash"] or list(module.STATE_NAMES) != entry["states"]:
+        raise StaleKernelsError(f"generated/{name}.py does not match the manifest: {REGENERATE}")
+    return Kernels(name, dof, creep, tuple(module.STATE_NAMES), tuple(module.PARAM_NAMES),
+                   tuple(module.CREEP_NAMES), module.residual, module.jacobian, module.beta)
