@@ -1,0 +1,124 @@
+"""The derivation: generated kernels against SymPy, bad models, LaTeX, up-to-date output."""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import filecmp
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from derivation import latex
+from derivation.__main__ import main as derivation_main
+from derivation.codegen import generate
+from derivation.lowering import UnknownSymbolError, lower
+from derivation.model import CREEPS, DOFS, build_model
+from helpers import jacobian_mismatch, random_params, random_state
+from railhunt import kernels
+from railhunt.sourcehash import GENERATED_DIR
+
+pytestmark = pytest.mark.derivation
+MODELS = [(d, c) for d in DOFS for c in CREEPS]
+N_POINTS = 50
+
+
+@pytest.fixture(scope="module", params=MODELS, ids=lambda m: f"dof{m[0]}_{m[1]}")
+def symbolic(request):
+    dof, creep = request.param
+    model = build_model(dof, creep)
+    expanded = model.expanded(model.residual)
+    f = sp.lambdify([model.states, model.params], expanded, modules="numpy", cse=True)
+    jac = sp.Matrix(expanded).jacobian(model.states)
+    J = sp.lambdify([model.states, model.params], jac, modules="numpy", cse=True)
+    beta = sp.lambdify([model.states, model.params], model.expanded(model.creep_outputs),
+                       modules="numpy", cse=True)
+    return model, kernels.load(dof, creep), f, J, beta
+
+
+def test_kernel_matches_lambdify(symbolic):
+    model, k, f, _, beta = symbolic
+    assert k.state_names == model.state_names and k.param_names == model.param_names
+    rng = np.random.default_rng(20261213)
+    out, b = np.empty(k.n_states), np.empty(len(k.creep_names))
+    for n in range(N_POINTS):
+        x = random_state(k.state_names, rng)
+        p = random_params(rng, tangent=(n % 5 == 0))
+        k.residual(x, p, out)
+        ref = np.array(f(x, p), dtype=float)
+        np.testing.assert_allclose(out, ref, rtol=1e-10, atol=1e-300)
+        k.beta(x, p, b)
+        np.testing.assert_allclose(b, np.array(beta(x, p), dtype=float), rtol=1e-10)
+
+
+def test_jacobian_matches_symbolic_differentiation(symbolic):
+    """The chain rule through alpha(beta) agrees with SymPy's diff of the expanded f."""
+    _, k, _, J, _ = symbolic
+    rng = np.random.default_rng(7)
+    out = np.empty((k.n_states, k.n_states))
+    for n in range(N_POINTS):
+        x = random_state(k.state_names, rng)
+        p = random_params(rng, tangent=(n % 5 == 0))
+        k.jacobian(x, p, out)
+        assert jacobian_mismatch(out, np.array(J(x, p), dtype=float)) < 1e-10
+
+
+def test_unknown_symbol_stops_generation():
+    model = build_model(6, "linear")
+    stray = sp.Symbol("K_typo")
+    bad = dataclasses.replace(model, residual=(model.residual[0] + stray,) + model.residual[1:])
+    with pytest.raises(UnknownSymbolError, match="K_typo"):
+        lower(bad)
+
+
+def test_latex_carries_equation_numbers(capsys):
+    assert derivation_main(["latex", "--dof", "20", "--creep", "nonlinear"]) == 0
+    text = capsys.readouterr().out
+    for tag in ("1", "2", "3", "4; E1", "5", "6", "7", "9", "36", "37", "24", "25",
+                "26; E3, E7", "27", "28; E3", "29; E4", "30; E5", "31", "32", "34; E7",
+                "15a", "15b", "16a", "16b", "17", "18", "19", "35"):
+        assert f"\\tag{{{tag}}}" in text, tag
+    assert "\\tag{8" not in text  # no pitch equation in the 20-DOF model
+    assert "\\ddot{\\psi}_{w22}" in text
+
+
+def test_latex_linear_uses_38_39(capsys):
+    assert derivation_main(["latex", "--dof", "6", "--creep", "linear"]) == 0
+    text = capsys.readouterr().out
+    assert "\\tag{38}" in text and "\\tag{39}" in text and "\\tag{36}" not in text
+    assert "\\alpha" not in text
+
+
+def test_latex_document_is_complete():
+    doc = latex.document(21, "nonlinear")
+    assert doc.startswith("\\documentclass") and doc.rstrip().endswith("\\end{document}")
+    for env in ("equation", "multline", "cases"):
+        assert doc.count(f"\\begin{{{env}}}") == doc.count(f"\\end{{{env}}}")
+    assert doc.count("{") == doc.count("}")
+    assert "\\tag{8; E8}" in doc and "\\tag{33; E8}" in doc
+    assert (GENERATED_DIR / "equations21.tex").read_text() == doc
+
+
+def test_bad_latex_arguments_exit_2():
+    assert derivation_main(["latex", "--dof", "7"]) == 2
+    assert derivation_main(["latex", "--creep", "quadratic"]) == 2
+
+
+def test_generated_is_up_to_date(tmp_path):
+    """Regenerate into a temporary folder and compare byte for byte."""
+    generate(tmp_path, log=lambda *_: None)
+    fresh = sorted(p.name for p in tmp_path.iterdir())
+    committed = sorted(p.name for p in GENERATED_DIR.iterdir()
+                       if p.is_file() and p.suffix in (".py", ".json", ".tex"))
+    assert fresh == committed, "generated/ has other files than the generator writes: " \
+        "run `make generate`"
+    stale = []
+    for name in fresh:
+        if not filecmp.cmp(tmp_path / name, GENERATED_DIR / name, shallow=False):
+            diff = difflib.unified_diff(
+                (GENERATED_DIR / name).read_text().splitlines(),
+                (tmp_path / name).read_text().splitlines(),
+                f"generated/{name}", f"regenerated/{name}", lineterm="", n=1)
+            stale.append("\n".join(list(diff)[:40]))
+    assert not stale, "generated/ is out of date: run `make generate`\n" + "\n".join(stale)
