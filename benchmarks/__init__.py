@@ -1,0 +1,1 @@
+"""railhunt's benchmarks: ``make bench`` (``python -m benchmarks``)."""

@@ -1,0 +1,57 @@
+"""Timing helpers shared by the benchmarks: medians of repeats, alternating sides."""
+
+from __future__ import annotations
+
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from importlib.metadata import version
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def per_call_us(fn, calls: int, repeats: int = 7) -> float:
+    """Median over ``repeats`` of the mean time of one call, in microseconds."""
+    samples = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        samples.append((time.perf_counter() - t) / calls * 1e6)
+    return statistics.median(samples)
+
+
+def alternating_us(fns: dict, calls: dict, repeats: int = 7) -> dict:
+    """Per-call medians of several functions measured in turn, repeat by repeat, so a
+    noisy machine slows them alike."""
+    samples = {name: [] for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            n = calls[name]
+            t = time.perf_counter()
+            for _ in range(n):
+                fn()
+            samples[name].append((time.perf_counter() - t) / n * 1e6)
+    return {name: statistics.median(s) for name, s in samples.items()}
+
+
+def run_python(code: str, env_extra: dict | None = None) -> float:
+    """Wall time of ``python -c code`` in a fresh process, in seconds."""
+    env = dict(os.environ, **(env_extra or {}))
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO, env=env)
+    return time.perf_counter() - t
+
+
+def machine() -> dict:
+    return {
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+        "versions": {n: version(n) for n in ("numpy", "scipy", "numba", "sympy")},
+    }

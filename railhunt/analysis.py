@@ -1,0 +1,248 @@
+"""Equilibrium and stability at one speed (the paper's Section 3, made exact).
+
+The equilibrium has all rates zero, so Newton's method runs on the acceleration half
+of ``f`` over the coordinates, with the generated exact Jacobian block and a
+backtracking line search (damped Newton). Stability comes from all eigenvalues of
+the full Jacobian there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from railhunt.kernels import Kernels
+from railhunt.params import KMH
+
+#: equilibrium tolerance on max |f_i| / g (accelerations scaled by gravity)
+RESIDUAL_TOL = 1e-10
+#: smallest damping factor of a Newton step before the solve is declared failed
+MIN_STEP = 1.0 / 256
+SATURATION_BETA = 3.0
+FLAG_FLANGE = "flange"
+FLAG_SATURATED = "saturated"
+
+
+class EquilibriumError(RuntimeError):
+    """No tread-contact equilibrium was found at a speed."""
+
+    def __init__(self, speed_kmh: float, residual: float, beta_max: float, reason: str):
+        self.speed_kmh, self.residual, self.beta_max = speed_kmh, residual, beta_max
+        super().__init__(
+            f"no equilibrium found at {speed_kmh:.2f} km/h: {reason}; scaled residual "
+            f"reached {residual:.3g}, largest creep beta {beta_max:.3g}"
+            + (" (creep saturated)" if beta_max >= SATURATION_BETA else ""))
+
+
+@dataclass
+class Workspace:
+    """Preallocated arrays for one model, reused from call to call."""
+
+    k: Kernels
+    f: np.ndarray = field(init=False)
+    J: np.ndarray = field(init=False)
+    b: np.ndarray = field(init=False)
+
+    def __post_init__(self):
+        n = self.k.n_states
+        self.f, self.J = np.empty(n), np.empty((n, n))
+        self.b = np.empty(len(self.k.creep_names))
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """A converged equilibrium.
+
+    Attributes:
+        x: the state (rates zero).
+        residual: max |f_i| / g there.
+        iterations: Newton iterations taken.
+        beta: beta_ij of each wheelset.
+        flags: validity flags: ``flange`` when a wheelset's lateral displacement
+            exceeds the flange clearance ``delta`` (tread contact no longer holds),
+            ``saturated`` when a wheelset's creep is saturated (beta at least 3).
+    """
+
+    x: np.ndarray
+    residual: float
+    iterations: int
+    beta: np.ndarray
+    flags: tuple[str, ...]
+    y_max: float
+
+
+def _scaled(f: np.ndarray, n: int, g: float) -> float:
+    return max(f[n:].max(), -f[n:].min()) / g
+
+
+def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
+                max_iter: int | None = None) -> Equilibrium:
+    """Damped Newton solve of ``f(x) = 0`` with zero rates.
+
+    Args:
+        ws: workspace of the model.
+        p: kernel parameter vector (speed last).
+        x0: starting state (the previous speed's equilibrium), or None for zero.
+        max_iter: Newton iterations allowed; by default 40 from a cold start and 15
+            from a given start (continuation converges in a few, and a failure near a
+            fold of the equilibrium branch should be found quickly).
+
+    Raises:
+        EquilibriumError: if no equilibrium is reached.
+    """
+    k = ws.k
+    n = k.n_coords
+    if max_iter is None:
+        max_iter = 40 if x0 is None else 15
+    g = p[k.param_names.index("g")]
+    x = np.zeros(k.n_states) if x0 is None else np.array(x0, dtype=float)
+    x[n:] = 0.0
+    k.residual(x, p, ws.f)
+    res = _scaled(ws.f, n, g)
+    speed_kmh = p[-1] / KMH
+    for it in range(max_iter + 1):
+        if not np.isfinite(res):
+            break
+        if res <= RESIDUAL_TOL:
+            k.beta(x, p, ws.b)
+            return _finish(k, x, p, res, it, ws.b.copy())
+        if it == max_iter:
+            break
+        k.jacobian(x, p, ws.J)
+        try:
+            dq = np.linalg.solve(ws.J[n:, :n], -ws.f[n:])
+        except np.linalg.LinAlgError:
+            break
+        step, trial = 1.0, x.copy()
+        while step >= MIN_STEP:
+            trial[:n] = x[:n] + step * dq
+            k.residual(trial, p, ws.f)
+            new = _scaled(ws.f, n, g)
+            if np.isfinite(new) and new <= (1.0 - 1e-4 * step) * res:
+                break
+            step *= 0.5
+        else:
+            k.beta(x, p, ws.b)
+            raise EquilibriumError(speed_kmh, res, float(ws.b.max(initial=0.0)),
+                                   "the line search found no descent")
+        x, res = trial, new
+    k.beta(x, p, ws.b)
+    raise EquilibriumError(speed_kmh, res, float(ws.b.max(initial=0.0)),
+                           f"Newton did not converge in {max_iter} iterations")
+
+
+def _finish(k: Kernels, x, p, res, it, beta) -> Equilibrium:
+    delta = p[k.param_names.index("delta")]
+    lateral = [i for i, n in enumerate(k.state_names[:k.n_coords]) if n.startswith("y_w")]
+    y_max = float(np.max(np.abs(x[lateral])))
+    flags = []
+    if y_max > delta:
+        flags.append(FLAG_FLANGE)
+    if beta.size and beta.max() >= SATURATION_BETA:
+        flags.append(FLAG_SATURATED)
+    return Equilibrium(x, res, it, beta, tuple(flags), y_max)
+
+
+# --- Stability -----------------------------------------------------------------------
+
+
+
+#: the mass or inertia of each kind of coordinate (by prefix and body letter)
+INERTIA = {"y_w": "mw", "psi_w": "Iwz", "y_t": "mt", "z_t": "mt", "phi_t": "Itx",
+           "psi_t": "Itz", "y_c": "mc", "z_c": "mc", "phi_c": "Icx", "theta_c": "Icy",
+           "psi_c": "Icz"}
+
+
+def _kind(coord: str) -> str:
+    """``psi_w21`` -> ``psi_w``."""
+    base, tag = coord.split("_", 1)
+    return f"{base}_{tag[0]}"
+
+
+def body_of(coord: str) -> str:
+    """``y_w21`` -> ``bogie 2``; ``psi_c`` -> ``car body``."""
+    tag = coord.split("_", 1)[1]
+    if tag == "c":
+        return "car body"
+    return f"bogie {tag[1]}"
+
+
+@dataclass(frozen=True)
+class Stability:
+    """Stability at one speed.
+
+    Attributes:
+        speed_kmh: the speed.
+        eigenvalues: all eigenvalues of the Jacobian at the equilibrium.
+        max_real: the largest real part (1/s).
+        frequency_hz: |Im| / 2 pi of the rightmost eigenvalue.
+        damping_ratio: -Re / |lambda| of the rightmost eigenvalue.
+        mode: the coordinates dominating its mode shape, largest first, ranked by
+            their share of the mode's kinetic energy (|v_i|^2 times the mass or
+            inertia of coordinate i), those with at least a tenth of the largest.
+        mode_body: which body the mode belongs to: "car body" when the car body
+            has most of it, "both bogies" when each bogie has a quarter or more,
+            otherwise "bogie 1" or "bogie 2".
+        equilibrium: the equilibrium.
+    """
+
+    speed_kmh: float
+    eigenvalues: np.ndarray
+    max_real: float
+    frequency_hz: float
+    damping_ratio: float
+    mode: tuple[str, ...]
+    mode_body: str
+    equilibrium: Equilibrium
+
+    @property
+    def flags(self) -> tuple[str, ...]:
+        return self.equilibrium.flags
+
+
+def mode_label(share: dict[str, float]) -> str:
+    """The body a mode belongs to, from each body's share of the mode's energy."""
+    total = sum(share.values()) or 1.0
+    frac = {b: s / total for b, s in share.items()}
+    if frac.get("car body", 0.0) > 0.5:
+        return "car body"
+    if frac.get("bogie 1", 0.0) >= 0.25 and frac.get("bogie 2", 0.0) >= 0.25:
+        return "both bogies"
+    return max(frac, key=frac.get)
+
+
+def max_real_part(ws: Workspace, eq: Equilibrium, p: np.ndarray) -> float:
+    """The largest real part of the eigenvalues at ``eq`` (no eigenvectors)."""
+    ws.k.jacobian(eq.x, p, ws.J)
+    return float(np.linalg.eigvals(ws.J).real.max())
+
+
+def stability(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None) -> Stability:
+    """Equilibrium, all eigenvalues and the rightmost mode at the speed ``p[-1]``."""
+    eq = equilibrium(ws, p, x0)
+    return stability_at(ws, eq, p)
+
+
+def stability_at(ws: Workspace, eq: Equilibrium, p: np.ndarray) -> Stability:
+    k = ws.k
+    ws.k.jacobian(eq.x, p, ws.J)
+    lam, vec = np.linalg.eig(ws.J)
+    i = int(np.argmax(lam.real))
+    top = lam[i]
+    names = k.state_names[:k.n_coords]
+    # kinetic-energy weights: each coordinate's |v|^2 times its mass or inertia
+    inertia = np.array([p[k.param_names.index(INERTIA[_kind(n)])] for n in names])
+    energy = inertia * np.abs(vec[:k.n_coords, i]) ** 2
+    order = np.argsort(-energy, kind="stable")
+    mode = tuple(names[j] for j in order if energy[j] >= 0.1 * energy[order[0]])[:4]
+    share: dict[str, float] = {}
+    for j, name in enumerate(names):
+        share[body_of(name)] = share.get(body_of(name), 0.0) + energy[j]
+    body = mode_label(share)
+    mag = abs(top)
+    return Stability(
+        speed_kmh=p[-1] / KMH, eigenvalues=lam, max_real=float(top.real),
+        frequency_hz=float(abs(top.imag) / (2 * np.pi)),
+        damping_ratio=float(-top.real / mag) if mag > 0 else 0.0,
+        mode=mode, mode_body=body, equilibrium=eq)

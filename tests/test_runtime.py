@@ -1,0 +1,180 @@
+"""Equilibrium, stability and critical speed: physical properties of the results."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from railhunt import kernels
+from railhunt.analysis import (RESIDUAL_TOL, EquilibriumError, Workspace, equilibrium,
+                               stability)
+from railhunt.critical import critical_speed, scan
+from railhunt.params import KMH, Parameters
+
+MODELS = [(d, c) for d in kernels.DOFS for c in kernels.CREEPS]
+IDS = [f"dof{d}_{c}" for d, c in MODELS]
+
+
+@pytest.mark.parametrize("dof,creep", MODELS, ids=IDS)
+def test_equilibrium_converges_from_cold_start(dof, creep):
+    ws = Workspace(kernels.load(dof, creep))
+    p = Parameters().vector(300 * KMH)
+    eq = equilibrium(ws, p)
+    f = np.empty(ws.k.n_states)
+    ws.k.residual(eq.x, p, f)
+    assert eq.residual <= RESIDUAL_TOL
+    assert np.max(np.abs(f)) / 9.81 <= RESIDUAL_TOL
+    assert np.all(eq.x[ws.k.n_coords:] == 0.0)
+    assert np.any(np.abs(eq.x[:ws.k.n_coords]) > 1e-5)  # the curve displaces the vehicle
+
+
+@pytest.mark.parametrize("dof,creep", MODELS, ids=IDS)
+def test_tangent_equilibrium_has_no_lateral_roll_or_yaw(dof, creep):
+    ws = Workspace(kernels.load(dof, creep))
+    eq = equilibrium(ws, Parameters(track="tangent").vector(200 * KMH))
+    for name, value in zip(ws.k.state_names, eq.x):
+        if name.split("_")[0] in ("y", "phi", "psi"):
+            assert abs(value) < 1e-12, name
+    if dof >= 20:  # gravity still compresses the vertical springs
+        assert eq.x[ws.k.state_names.index("z_c")] < 0.0
+
+
+@pytest.mark.parametrize("dof,creep", [(20, "nonlinear"), (6, "linear")])
+def test_eigenvalues_come_in_conjugate_pairs(dof, creep):
+    ws = Workspace(kernels.load(dof, creep))
+    st = stability(ws, Parameters().vector(250 * KMH))
+    lam = st.eigenvalues
+    assert len(lam) == ws.k.n_states
+    complex_ = lam[np.abs(lam.imag) > 1e-9]
+    np.testing.assert_allclose(np.sort_complex(complex_), np.sort_complex(complex_.conj()),
+                               rtol=1e-9, atol=1e-9)
+    assert st.max_real == lam.real.max()
+    assert st.frequency_hz >= 0 and st.mode
+
+
+def test_linear_jacobian_does_not_depend_on_the_state():
+    k = kernels.load(20, "linear")
+    p = Parameters().vector(300 * KMH)
+    rng = np.random.default_rng(1)
+    J0, J1 = np.empty((40, 40)), np.empty((40, 40))
+    k.jacobian(np.zeros(40), p, J0)
+    for _ in range(5):
+        k.jacobian(rng.uniform(-0.01, 0.01, 40), p, J1)
+        np.testing.assert_array_equal(J0, J1)
+
+
+@pytest.mark.parametrize("dof", [6, 20])
+def test_linear_critical_speed_on_a_curve_equals_tangent(dof):
+    """Without superelevation the linear model's Jacobian is that of tangent track.
+    With superelevation (38) adds V^2 W_ext kappa phise / g to the gravitational
+    stiffness, a small change of the critical speed."""
+    tangent = critical_speed(dof, "linear", track="tangent").vcr_kmh
+    flat_curve = critical_speed(dof, "linear", {"phise": 0.0}).vcr_kmh
+    canted = critical_speed(dof, "linear").vcr_kmh
+    assert flat_curve == pytest.approx(tangent, abs=0.01)
+    assert canted == pytest.approx(tangent, abs=1.0)
+
+
+@pytest.mark.parametrize("track", ["tangent", "curved"])
+def test_nonlinear_tends_to_linear_as_friction_grows(track):
+    lin = critical_speed(20, "linear", track=track).vcr_kmh
+    big_mu = critical_speed(20, "nonlinear", {"mu": 1e7}, track=track).vcr_kmh
+    default = critical_speed(20, "nonlinear", track=track).vcr_kmh
+    assert big_mu == pytest.approx(lin, abs=0.02)
+    assert abs(default - lin) > 1.0  # the default friction does make a difference
+
+
+@pytest.mark.parametrize("dof,creep", [(20, "nonlinear"), (6, "nonlinear"), (14, "linear")])
+def test_mirrored_curve_gives_the_same_critical_speed(dof, creep):
+    right = critical_speed(dof, creep)
+    left = critical_speed(dof, creep, {"R": -6250.0, "phise": -0.0873})
+    assert left.vcr_kmh == pytest.approx(right.vcr_kmh, abs=0.01)
+    assert len(left.intervals) == len(right.intervals)
+
+
+def test_no_equilibrium_is_a_clear_error():
+    ws = Workspace(kernels.load(20, "nonlinear"))
+    with pytest.raises(EquilibriumError, match=r"430\.00 km/h: Newton did not converge.*"
+                                               r"residual reached .*largest creep beta"):
+        equilibrium(ws, Parameters().vector(430 * KMH), max_iter=2)
+
+
+def test_far_equilibrium_beyond_the_fold_is_flagged():
+    """Past the fold of the tread-contact branch a cold start can still find an
+    equilibrium, held by the gravitational stiffness at a lateral displacement far
+    beyond the flange clearance: the flags say the model no longer holds there."""
+    ws = Workspace(kernels.load(20, "nonlinear"))
+    eq = equilibrium(ws, Parameters().vector(600 * KMH))
+    assert eq.flags == ("flange", "saturated") and eq.y_max > 0.1
+
+
+def test_loss_of_equilibrium_and_flags_are_reported():
+    r = critical_speed(20, "nonlinear")
+    assert r.equilibrium_lost_kmh is not None and r.vcr_kmh < r.equilibrium_lost_kmh
+    assert {"flange", "saturated"} <= set(r.first_flagged_kmh)
+    assert r.first_flagged_kmh["flange"] <= r.equilibrium_lost_kmh
+    assert "equilibrium branch followed from" in r.summary()
+    d = r.as_dict()
+    for key in ("vcr_kmh", "frequency_hz", "mode", "intervals", "flags", "dof", "creep",
+                "params"):
+        assert key in d
+    assert d["params"]["Kpx"] == 9e5 and "Icy" in d["assumed"]
+
+
+def test_stable_over_the_range_says_so():
+    r = critical_speed(6, "nonlinear", {"Kpx": 6e5, "Csx": 6e4})
+    assert r.vcr_kmh is None and r.intervals == [] and r.status == "stable"
+    assert "no instability up to 700.00 km/h" in r.summary()
+
+
+def _dense_crossings(dof, creep, params):
+    speeds = np.arange(10.0, 701.0, 1.0)
+    out, prev = [], None
+    for v, st in zip(speeds, scan(dof, creep, params, speeds=speeds)):
+        if isinstance(st, EquilibriumError):
+            break
+        if prev is not None and (prev > 0) != (st.max_real > 0):
+            out.append(v - 0.5)
+        prev = st.max_real
+    return out, v
+
+
+CASES = {
+    "appendix": {},
+    "csx6e4": {"Csx": 6e4},
+    "csx6e4-tangent": {"Csx": 6e4, "R": float("inf"), "phise": 0.0},
+    "low-kpx": {"Kpx": 1e5, "Csx": 6e4},
+    "high-kpx": {"Kpx": 2.5e6, "Csx": 6e4},
+}
+
+
+@pytest.mark.parametrize("case", CASES, ids=list(CASES))
+@pytest.mark.parametrize("dof", [6, 14, 20])
+@pytest.mark.parametrize("creep", kernels.CREEPS)
+def test_search_finds_every_crossing_of_a_dense_scan(case, dof, creep):
+    params = CASES[case]
+    r = critical_speed(dof, creep, params)
+    found = [iv.start_kmh for iv in r.intervals if not iv.from_range_start]
+    found += [iv.end_kmh for iv in r.intervals if iv.end_kmh is not None]
+    dense, last = _dense_crossings(dof, creep, params)
+    found.sort()
+    # compare below where either march lost the equilibrium branch
+    top = min(last, r.equilibrium_lost_kmh or np.inf) - 1.0
+
+    def near(v, others):
+        return min([abs(v - o) for o in others] or [np.inf]) <= 0.51
+
+    for b in dense:  # every crossing of the dense scan is found
+        assert b >= top or near(b, found), (found, dense)
+    extra = [a for a in found if a < top and not near(a, dense)]
+    # anything else found is a window narrower than the dense scan's 1 km/h
+    assert len(extra) % 2 == 0 and all(
+        extra[i + 1] - extra[i] < 1.0 for i in range(0, len(extra), 2)), (found, dense)
+
+
+def test_critical_speed_is_refined_to_a_hundredth():
+    r = critical_speed(20, "nonlinear")
+    ws = Workspace(kernels.load(20, "nonlinear"))
+    below = stability(ws, Parameters().vector((r.vcr_kmh - 0.01) * KMH))
+    above = stability(ws, Parameters().vector((r.vcr_kmh + 0.01) * KMH))
+    assert below.max_real < 0 < above.max_real
