@@ -6,16 +6,13 @@ can be used without loading numba.
 
 from __future__ import annotations
 
-__all__ = ["critical_speed", "scan", "equilibrium", "stability", "Parameters"]
+__all__ = ["critical_speed", "Parameters"]
 
 
 def __getattr__(name):
-    if name in ("critical_speed", "scan"):
-        from railhunt import critical
-        return getattr(critical, name)
-    if name in ("equilibrium", "stability"):
-        from railhunt import analysis
-        return getattr(analysis, name)
+    if name == "critical_speed":
+        from railhunt.critical import critical_speed
+        return critical_speed
     if name == "Parameters":
         from railhunt.params import Parameters
         return Parameters

@@ -1,0 +1,154 @@
+"""Commands: output, parameters, and every kind of bad input (exit 2, one message)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+import railhunt
+from railhunt import critical, scan, sweep
+from railhunt.params import ParameterError, Parameters, build
+
+
+def run(main, argv, capsys):
+    code = main(argv)
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err
+    return code, out, err
+
+
+def test_critical_json(capsys):
+    code, out, _ = run(critical.main, ["--dof", "6", "--creep", "linear", "--track", "tangent",
+                                       "--json"], capsys)
+    assert code == 0
+    d = json.loads(out)
+    assert d["dof"] == 6 and d["creep"] == "linear" and d["params"]["R"] == "inf"
+    assert d["vcr_kmh"] > 100 and d["intervals"][0][0] == d["vcr_kmh"]
+    assert isinstance(d["frequency_hz"], float) and d["mode"] and "flags" in d
+
+
+def test_critical_text_names_assumed_values(capsys):
+    code, out, _ = run(critical.main, ["--dof", "14", "--set", "Kpx=1.2e6"], capsys)
+    assert code == 0
+    assert "critical speed" in out and "assumed values (not in the paper): Icy, hc" in out
+
+
+def test_critical_reports_stability_over_the_range(capsys):
+    code, out, _ = run(critical.main, ["--dof", "6", "--speed-range", "10:150"], capsys)
+    assert code == 0 and "no instability up to 150.00 km/h" in out
+
+
+def test_scan_table_and_plot(tmp_path, capsys):
+    png = tmp_path / "fig4.png"
+    code, out, _ = run(scan.main, ["--dof", "6,20", "--speed-range", "100:400", "--step", "50",
+                                   "--plot", str(png)], capsys)
+    assert code == 0 and png.stat().st_size > 1000
+    assert "# 6-DOF nonlinear" in out and "# 20-DOF nonlinear" in out
+    assert out.count("\n") > 14
+
+
+def test_api_example():
+    r = railhunt.critical_speed(dof=20, creep="nonlinear", params={"Kpx": 1.2e6})
+    assert r.vcr_kmh is not None and r.params.values["Kpx"] == 1.2e6
+    assert r.as_dict()["vcr_kmh"] == round(r.vcr_kmh, 2)
+
+
+def test_parameter_precedence(tmp_path):
+    f = tmp_path / "p.toml"
+    f.write_text("[parameters]\nKpx = 1.0e6\nR = 4000\n")
+    p = build("tangent", f, ["Kpx=2e6"])
+    assert p.values["Kpx"] == 2e6 and p.values["R"] == 4000 and p.values["phise"] == 0.0
+    assert math.isinf(Parameters(track="tangent").values["R"]) and Parameters().kappa == 1 / 6250
+    assert "Icy" in Parameters().assumed() and "Icy" not in Parameters({"Icy": 1e5}).assumed()
+
+
+BAD_CRITICAL = {
+    "unknown parameter": (["--set", "Kxx=1"], "unknown parameter 'Kxx'"),
+    "kappa is set as R": (["--set", "kappa=0.001"], "set the curve radius R"),
+    "non-numeric": (["--set", "Kpx=stiff"], "Kpx: expected a number"),
+    "not NAME=VALUE": (["--set", "Kpx"], "expected NAME=VALUE"),
+    "NaN": (["--set", "Ksy=nan"], "NaN"),
+    "infinite": (["--set", "Ksy=inf"], "must be finite"),
+    "zero mass": (["--set", "mw=0"], "mw (wheelset mass) must be positive"),
+    "negative mass": (["--set", "mc=-1"], "mc (car body mass) must be positive"),
+    "zero inertia": (["--set", "Iwz=0"], "must be positive"),
+    "zero radius": (["--set", "r0=0"], "r0 (nominal rolling radius) must be positive"),
+    "negative half gauge": (["--set", "a=-0.7"], "a (half gauge) must be positive"),
+    "zero conicity": (["--set", "lam=0"], "lam (wheel conicity) must be positive"),
+    "zero friction": (["--set", "mu=0"], "mu (friction coefficient) must be positive"),
+    "zero axle load": (["--set", "W=0"], "W (axle load) must be positive"),
+    "negative stiffness": (["--set", "Kpy=-5"], "must not be negative"),
+    "zero curve radius": (["--set", "R=0"], "radius of 0"),
+    "decreasing range": (["--speed-range", "700:10"], "positive and increasing"),
+    "zero speed": (["--speed-range", "0:300"], "positive and increasing"),
+    "malformed range": (["--speed-range", "fast"], "expected LO:HI"),
+    "non-numeric range": (["--speed-range", "10:fast"], "expected a number"),
+    "missing file": (["--params", "/nonexistent/p.toml"], "does not exist"),
+    "unknown dof": (["--dof", "7"], "invalid choice"),
+    "unknown creep": (["--creep", "cubic"], "invalid choice"),
+}
+
+
+@pytest.mark.parametrize("case", BAD_CRITICAL, ids=list(BAD_CRITICAL))
+def test_bad_input_to_critical(case, capsys):
+    argv, message = BAD_CRITICAL[case]
+    code, out, err = run(critical.main, argv, capsys)
+    assert code == 2 and message in err and out == ""
+
+
+@pytest.mark.parametrize("text,message", [
+    ("Kpx = [", "not valid TOML"),
+    ("Kpz = 'stiff'", "Kpz: expected a number"),
+    ("Kzz = 1.0", "unknown parameter 'Kzz'"),
+    ("[suspension]\nKpx = 1.0", "unexpected table"),
+])
+def test_bad_parameter_files(tmp_path, capsys, text, message):
+    f = tmp_path / "p.toml"
+    f.write_text(text)
+    code, _, err = run(critical.main, ["--params", str(f)], capsys)
+    assert code == 2 and message in err
+
+
+BAD_SWEEP = {
+    "empty range": (["--vary", "Kpx=1e5:1e6:0"], "the range is empty"),
+    "malformed range": (["--vary", "Kpx=1e5:1e6"], "START:STOP:NUM"),
+    "no value": (["--vary", "Kpx="], "expected NAME=START:STOP:NUM"),
+    "fractional count": (["--vary", "Kpx=1e5:1e6:2.5"], "whole number"),
+    "unknown name": (["--vary", "Kxx=1:2:3"], "unknown parameter 'Kxx'"),
+    "non-numeric list": (["--vary", "Kpx=a,b"], "Kpx: expected a number"),
+    "non-physical value": (["--vary", "mw=-1,1000"], "must be positive"),
+    "log of negative": (["--vary", "Kpx=-1:1e6:3", "--log"], "--log needs positive"),
+    "same parameter twice": (["--vary", "Kpx=1e5,2e5", "--vary", "Kpx=3e5,4e5"], "must differ"),
+    "three axes": (["--vary", "Kpx=1e5,2e5", "--vary", "Kpy=1e5,2e5", "--vary", "Csx=1,2"],
+                   "once or twice"),
+    "unknown dof": (["--vary", "Kpx=1e5,2e5", "--dof", "6,8"], "unknown --dof '8'"),
+    "unknown creep": (["--vary", "Kpx=1e5,2e5", "--creep", "cubic"], "unknown --creep"),
+    "bad jobs": (["--vary", "Kpx=1e5,2e5", "--jobs", "0"], "--jobs must be at least 1"),
+    "resume nothing": (["--vary", "Kpx=1e5,2e5", "--resume"], "no sweep to resume"),
+}
+
+
+@pytest.mark.parametrize("case", BAD_SWEEP, ids=list(BAD_SWEEP))
+def test_bad_input_to_sweep_writes_nothing(case, tmp_path, capsys):
+    argv, message = BAD_SWEEP[case]
+    out_dir = tmp_path / "out"
+    code, _, err = run(sweep.main, argv + ["--out", str(out_dir), "--quiet"], capsys)
+    assert code == 2 and message in err
+    assert not out_dir.exists()
+
+
+def test_unwritable_output_folder(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    code, _, err = run(sweep.main, ["--vary", "Kpx=1e5,2e5", "--out", str(blocker / "x"),
+                                    "--quiet"], capsys)
+    assert code == 2 and "cannot be written" in err
+    code, _, err = run(scan.main, ["--plot", str(blocker / "x" / "f.png")], capsys)
+    assert code == 2 and "cannot be written" in err
+
+
+def test_parameter_errors_are_value_errors():
+    with pytest.raises(ParameterError):
+        Parameters({"Kpx": float("nan")})
