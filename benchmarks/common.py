@@ -14,17 +14,6 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 
 
-def per_call_us(fn, calls: int, repeats: int = 7) -> float:
-    """Median over ``repeats`` of the mean time of one call, in microseconds."""
-    samples = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        for _ in range(calls):
-            fn()
-        samples.append((time.perf_counter() - t) / calls * 1e6)
-    return statistics.median(samples)
-
-
 def alternating_us(fns: dict, calls: dict, repeats: int = 7) -> dict:
     """Per-call medians of several functions measured in turn, repeat by repeat, so a
     noisy machine slows them alike."""
@@ -43,7 +32,8 @@ def run_python(code: str, env_extra: dict | None = None) -> float:
     """Wall time of ``python -c code`` in a fresh process, in seconds."""
     env = dict(os.environ, **(env_extra or {}))
     t = time.perf_counter()
-    subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO, env=env)
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO, env=env,
+                   stdout=subprocess.DEVNULL)
     return time.perf_counter() - t
 
 

@@ -26,8 +26,10 @@ def latex(expr: sp.Expr) -> str:
 
 
 def _split_terms(expr: sp.Expr) -> list[str]:
-    """The terms of a sum as LaTeX, each with its sign: ``['a', '+ b', '- c']``."""
-    terms = sp.Add.make_args(sp.expand(expr)) if expr.is_Add else (expr,)
+    """The terms of a sum as LaTeX, each with its sign: ``['a', '+ b', '- c']``.
+
+    The sum is not expanded, so each term stays as the paper groups it."""
+    terms = sp.Add.make_args(expr)
     out = []
     for term in sorted(terms, key=sp.default_sort_key):
         text = latex(term)

@@ -1,0 +1,222 @@
+"""``make bench``: railhunt beside the alternatives a user has, measured in one run.
+
+    python -m benchmarks [--quick] [--out benchmarks/results.json]
+
+Ratios, not absolute times, carry the claims: each ratio comes from one run with both
+sides measured alternately, taking the median of repeats. ``--quick`` is the smoke
+version CI runs: fewer repeats and smaller cases, the same checks that the
+alternatives agree with railhunt's answers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.common import REPO, alternating_us, machine, run_python
+
+_LOAD = ("from railhunt import kernels; import numpy as np; k = kernels.load({dof}, '{creep}');"
+         "n = k.n_states; x = np.zeros(n); p = np.ones(len(k.param_names)); "
+         "k.residual(x, p, np.zeros(n)); k.jacobian(x, p, np.zeros((n, n)));"
+         "k.beta(x, p, np.zeros(len(k.creep_names)))")
+
+
+class Report:
+    def __init__(self):
+        self.metrics: list[dict] = []
+
+    def add(self, name: str, value, unit: str, note: str = ""):
+        self.metrics.append({"name": name, "value": value, "unit": unit, "note": note})
+        shown = f"{value:.4g}" if isinstance(value, float) else str(value)
+        print(f"  {name:<44} {shown:>12} {unit:<10} {note}", flush=True)
+
+    def value(self, name):
+        return next(m["value"] for m in self.metrics if m["name"] == name)
+
+
+def bench_generate(rep: Report) -> None:
+    print("make generate")
+    with tempfile.TemporaryDirectory() as tmp:
+        t = run_python(f"from pathlib import Path; from derivation.codegen import generate;"
+                       f"generate(Path({tmp!r}), log=lambda *a: None)", {"PYTHONHASHSEED": "0"})
+        rep.add("generate_wall_s", t, "s", "all 8 modules, manifest and LaTeX (target <= 120)")
+    man = json.loads((REPO / "generated" / "manifest.json").read_text())
+    for name, entry in sorted(man["modules"].items()):
+        ops = entry["operations"]
+        rep.add(f"ops_{name}", ops["residual"] + ops["jacobian"], "operations",
+                f"residual {ops['residual']}, jacobian {ops['jacobian']}")
+
+
+def bench_compile(rep: Report, quick: bool) -> None:
+    print("numba compile (empty cache) and load (warm cache), fresh processes")
+    from railhunt.kernels import CREEPS, DOFS
+    models = [(6, "linear")] if quick else [(d, c) for d in DOFS for c in CREEPS]
+    base = run_python("import numba, numpy, railhunt.kernels")
+    with tempfile.TemporaryDirectory() as cache:
+        env = {"NUMBA_CACHE_DIR": cache}
+        for dof, creep in models:
+            code = _LOAD.format(dof=dof, creep=creep)
+            cold = run_python(code, env) - base
+            warm = run_python(code, env) - base
+            rep.add(f"compile_cold_dof{dof}_{creep}_s", cold, "s")
+            rep.add(f"load_warm_dof{dof}_{creep}_s", warm, "s")
+
+
+def bench_kernels(rep: Report, alts, quick: bool) -> None:
+    print("kernels, 20-DOF nonlinear, microseconds per call from Python")
+    from railhunt import kernels
+    from railhunt.params import Parameters
+    k = kernels.load(20, "nonlinear")
+    p = Parameters().vector(300 / 3.6)
+    x = np.random.default_rng(0).uniform(-1e-3, 1e-3, k.n_states)
+    f, J = np.empty(k.n_states), np.empty((k.n_states, k.n_states))
+    k.residual(x, p, f)
+    k.jacobian(x, p, J)
+    for a in alts:  # the alternatives must agree with railhunt before they are timed
+        np.testing.assert_allclose(a.residual(x, p), f, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(a.jacobian(x, p), J, rtol=1e-9, atol=1e-9)
+        rep.add(f"build_{a.name}_s", a.build_s, "s", "residual and Jacobian")
+    reps = 3 if quick else 9
+    for kind in ("residual", "jacobian"):
+        fns = {"railhunt": (lambda: k.residual(x, p, f)) if kind == "residual"
+               else (lambda: k.jacobian(x, p, J))}
+        calls = {"railhunt": 2000 if quick else 20000}
+        for a in alts:
+            fn = getattr(a, kind)
+            fns[a.name] = lambda fn=fn: fn(x, p)
+            calls[a.name] = 2000 if a.name == "symengine_llvm" else (20 if quick else 100)
+        us = alternating_us(fns, calls, repeats=reps)
+        for name, t in us.items():
+            rep.add(f"{kind}_us_{name}", t, "us")
+        for a in alts:
+            rep.add(f"{kind}_ratio_{a.name}_over_railhunt", us[a.name] / us["railhunt"], "x",
+                    "target >= 1 (symengine), >= 50 (lambdify_cse)"
+                    if a.name in ("symengine_llvm", "lambdify_cse") else "")
+
+
+def bench_critical(rep: Report, alts, quick: bool) -> None:
+    print("critical speed, 20-DOF nonlinear, 6250 m curve, Appendix values")
+    from benchmarks.alternatives import baseline_critical_speed
+    from railhunt import kernels
+    from railhunt.analysis import Workspace
+    from railhunt.critical import critical_speed
+    from railhunt.params import Parameters
+    params = Parameters()
+    r = critical_speed(20, "nonlinear", params)  # warm
+    reps = 3 if quick else 9
+    fast = min((a for a in alts if a.name != "lambdify"),
+               key=lambda a: rep.value(f"jacobian_us_{a.name}"))
+    lo = 330.0 if quick else 10.0
+    samples_rh, samples_base = [], []
+    base_v = None
+    for i in range(reps if not quick else 1):
+        t = time.perf_counter()
+        r = critical_speed(20, "nonlinear", params)
+        samples_rh.append(time.perf_counter() - t)
+        if i < (1 if quick else 3):
+            t = time.perf_counter()
+            base_v, tried = baseline_critical_speed(fast, params, 20, lo=lo)
+            samples_base.append(time.perf_counter() - t)
+    t_rh, t_base = statistics.median(samples_rh), statistics.median(samples_base)
+    rep.add("critical_railhunt_ms", t_rh * 1e3, "ms",
+            f"Vcr {r.vcr_kmh:.2f} km/h to 0.01, every interval to 700 km/h (target <= 10)")
+    rep.add("critical_railhunt_evaluations", r.evaluations, "eigen-analyses")
+    rep.add("critical_baseline_ms", t_base * 1e3, "ms",
+            f"Vcr {base_v} km/h to 1 km/h from {lo:g} km/h: fsolve + eigvals on {fast.name}")
+    rep.add("critical_baseline_vcr_kmh", base_v, "km/h")
+    rep.add("critical_railhunt_vcr_kmh", round(r.vcr_kmh, 2), "km/h")
+    if not quick:
+        rep.add("critical_ratio_baseline_over_railhunt", t_base / t_rh, "x", "target >= 100")
+    assert base_v is not None and abs(base_v - r.vcr_kmh) <= 1.0, (base_v, r.vcr_kmh)
+    ws = Workspace(kernels.load(20, "nonlinear"))
+    eq = r  # the floor: one eigenvalue computation of the 40 x 40 Jacobian
+    A = np.random.default_rng(1).standard_normal((40, 40))
+    ws.k.jacobian(np.zeros(40), params.vector(300 / 3.6), ws.J)
+    us = alternating_us({"eig": lambda: np.linalg.eigvals(ws.J)}, {"eig": 200},
+                        repeats=reps)["eig"]
+    del eq, A
+    rep.add("eigvals_40x40_us", us, "us", "the floor: one eigenvalue computation")
+    rep.add("critical_railhunt_in_eigvals", t_rh * 1e6 / us, "eigvals",
+            f"railhunt's search costs this many eigenvalue computations "
+            f"({r.evaluations} analyses)")
+
+
+def bench_sweep(rep: Report, quick: bool) -> None:
+    print("sweeps: the default python -m railhunt.sweep case, fresh processes")
+    from railhunt.sweep import DEFAULT_CASE
+    case = [a for a in DEFAULT_CASE if a not in ("--plot",)]
+    if quick:
+        case = ["--vary", "Kpx=5e5,1e6", "--dof", "6", "--creep", "linear"]
+    points = 2 if quick else 180
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "s"
+
+        def run(jobs, env=None):
+            argv = case + ["--out", str(out), "--quiet", "--jobs", str(jobs)]
+            code = (f"import sys; from railhunt.sweep import main; "
+                    f"sys.exit(main({argv!r}))")
+            return run_python(code + "  # stdout shown", env)
+
+        cache = Path(tmp) / "numba-cache"
+        cache.mkdir()
+        cold = run(1, {"NUMBA_CACHE_DIR": str(cache)})
+        rep.add("sweep_default_cold_s", cold, "s",
+                f"{points} points, --jobs 1, empty numba cache (target <= 60)")
+        for jobs in (1, 2):
+            t = run(jobs)
+            rep.add(f"sweep_default_warm_jobs{jobs}_s", t, "s", f"{points} points")
+            rep.add(f"sweep_points_per_s_jobs{jobs}", points / t, "points/s")
+
+
+def markdown(doc: dict) -> str:
+    """The README's table of a run."""
+    m = doc["machine"]
+    lines = [f"`{doc['command']}` on {m['cpus']} cores, {m['processor']}, Python {m['python']}"
+             f" (numpy {m['versions']['numpy']}, numba {m['versions']['numba']}), "
+             f"{doc['wall_s']:.0f} s in all:", "",
+             "| metric | value | unit | note |", "|---|---:|---|---|"]
+    for e in doc["metrics"]:
+        v = e["value"]
+        shown = f"{v:.4g}" if isinstance(v, float) else str(v)
+        lines.append(f"| {e['name']} | {shown} | {e['unit']} | {e['note']} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="the smoke version CI runs")
+    ap.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results.json")
+    args = ap.parse_args(argv)
+    from benchmarks.alternatives import build_all
+    rep = Report()
+    start = time.perf_counter()
+    bench_generate(rep)
+    bench_compile(rep, args.quick)
+    alts = build_all()
+    bench_kernels(rep, alts, args.quick)
+    bench_critical(rep, alts, args.quick)
+    bench_sweep(rep, args.quick)
+    doc = {"quick": args.quick, "machine": machine(), "metrics": rep.metrics,
+           "wall_s": time.perf_counter() - start,
+           "command": "python -m benchmarks" + (" --quick" if args.quick else "")}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = args.out.with_name(args.out.name + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=1) + "\n")
+    shutil.move(tmp, args.out)
+    md = args.out.with_suffix(".md")
+    md.write_text(markdown(doc))
+    print(f"wrote {args.out} and {md} ({doc['wall_s']:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
