@@ -117,7 +117,7 @@ from numba import njit
 MODEL = "dof20_nonlinear"
 DOF = 20
 CREEP = "nonlinear"
-SOURCE_HASH = "7e69c5f5fae24307206d9450f09d103edd9810f67fc64c99ef71d833f12d419c"
+SOURCE_HASH = "9efcc4bc5aa5a27e6a90ded65cc2d2bb50ae1e637c951dcb50f52b1dbc27e3fe"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",
