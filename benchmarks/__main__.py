@@ -29,14 +29,17 @@ _LOAD = ("from railhunt import kernels; import numpy as np; k = kernels.load({do
          "k.beta(x, p, np.zeros(len(k.creep_names)))")
 
 
+def _shown(value) -> str:
+    return f"{value:.5g}" if isinstance(value, float) else str(value)
+
+
 class Report:
     def __init__(self):
         self.metrics: list[dict] = []
 
     def add(self, name: str, value, unit: str, note: str = ""):
         self.metrics.append({"name": name, "value": value, "unit": unit, "note": note})
-        shown = f"{value:.4g}" if isinstance(value, float) else str(value)
-        print(f"  {name:<44} {shown:>12} {unit:<10} {note}", flush=True)
+        print(f"  {name:<44} {_shown(value):>12} {unit:<10} {note}", flush=True)
 
     def value(self, name):
         return next(m["value"] for m in self.metrics if m["name"] == name)
@@ -167,11 +170,12 @@ def bench_sweep(rep: Report, quick: bool) -> None:
 
         cache = Path(tmp) / "numba-cache"
         cache.mkdir()
-        cold = run(1, {"NUMBA_CACHE_DIR": str(cache)})
+        env = {"NUMBA_CACHE_DIR": str(cache)}  # cold first, then warm from the same cache
+        cold = run(1, env)
         rep.add("sweep_default_cold_s", cold, "s",
                 f"{points} points, --jobs 1, empty numba cache (target <= 60)")
         for jobs in (1, 2):
-            t = run(jobs)
+            t = run(jobs, env)
             rep.add(f"sweep_default_warm_jobs{jobs}_s", t, "s", f"{points} points")
             rep.add(f"sweep_points_per_s_jobs{jobs}", points / t, "points/s")
 
@@ -184,9 +188,7 @@ def markdown(doc: dict) -> str:
              f"{doc['wall_s']:.0f} s in all:", "",
              "| metric | value | unit | note |", "|---|---:|---|---|"]
     for e in doc["metrics"]:
-        v = e["value"]
-        shown = f"{v:.4g}" if isinstance(v, float) else str(v)
-        lines.append(f"| {e['name']} | {shown} | {e['unit']} | {e['note']} |")
+        lines.append(f"| {e['name']} | {_shown(e['value'])} | {e['unit']} | {e['note']} |")
     return "\n".join(lines) + "\n"
 
 

@@ -52,7 +52,12 @@ def render_module(env: jinja2.Environment, m: LoweredModule, digest: str) -> str
     ]
     return env.get_template("kernels.py.j2").render(
         header=header(), notice=NOTICE, m=m, n_states=len(m.state_names),
-        kernels=kernels, source_hash=digest)
+        kernels=kernels, source_hash=digest, pattern_lines=_pattern_lines(m))
+
+
+def _pattern_lines(m: LoweredModule, per_line: int = 8) -> list[str]:
+    pairs = [f"({r}, {c})," for r, c in m.jacobian_pattern]
+    return [" ".join(pairs[i:i + per_line]) for i in range(0, len(pairs), per_line)]
 
 
 def parameter_table() -> list[dict]:

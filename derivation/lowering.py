@@ -218,6 +218,7 @@ class LoweredModule:
     jacobian: KernelSource
     beta: KernelSource
     n_jacobian_nonzeros: int
+    jacobian_pattern: tuple[tuple[int, int], ...]
 
 
 def lower(model: ModelDescription) -> LoweredModule:
@@ -232,4 +233,4 @@ def lower(model: ModelDescription) -> LoweredModule:
                     list(model.intermediates))
     return LoweredModule(model.name, model.dof, model.creep, model.state_names,
                          model.param_names, model.creep_names, residual, jacobian, beta,
-                         len(entries))
+                         len(entries), tuple((e.row, e.col) for e in entries))

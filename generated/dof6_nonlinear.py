@@ -87,7 +87,7 @@ from numba import njit
 MODEL = "dof6_nonlinear"
 DOF = 6
 CREEP = "nonlinear"
-SOURCE_HASH = "9efcc4bc5aa5a27e6a90ded65cc2d2bb50ae1e637c951dcb50f52b1dbc27e3fe"
+SOURCE_HASH = "9f12ae5b645af30e8a9feb819c1032702e067f453b454d8267fd3bd6f4a81a08"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",
@@ -156,6 +156,16 @@ CREEP_NAMES = (
 )
 N_STATES = 12
 N_PARAMS = 46
+#: (row, column) of every structurally nonzero Jacobian entry
+JACOBIAN_PATTERN = (
+    (0, 6), (1, 7), (2, 8), (3, 9), (4, 10), (5, 11), (6, 0), (6, 1),
+    (6, 4), (6, 5), (6, 6), (6, 7), (6, 10), (6, 11), (7, 0), (7, 1),
+    (7, 5), (7, 6), (7, 7), (7, 11), (8, 2), (8, 3), (8, 4), (8, 5),
+    (8, 8), (8, 9), (8, 10), (8, 11), (9, 2), (9, 3), (9, 5), (9, 8),
+    (9, 9), (9, 11), (10, 0), (10, 2), (10, 4), (10, 6), (10, 8), (10, 10),
+    (11, 0), (11, 1), (11, 2), (11, 3), (11, 5), (11, 6), (11, 7), (11, 8),
+    (11, 9), (11, 11),
+)
 
 
 @njit(cache=True)

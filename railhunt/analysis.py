@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.linalg.lapack import dgesv
 
 from railhunt.kernels import Kernels
 from railhunt.params import KMH
@@ -110,9 +111,9 @@ def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
         if it == max_iter:
             break
         k.jacobian(x, p, ws.J)
-        try:
-            dq = np.linalg.solve(ws.J[n:, :n], -ws.f[n:])
-        except np.linalg.LinAlgError:
+        # LAPACK's gesv directly: numpy.linalg.solve costs more in overhead than in work
+        _, _, dq, info = dgesv(ws.J[n:, :n], -ws.f[n:])
+        if info != 0 or not np.all(np.isfinite(dq)):
             break
         step, trial = 1.0, x.copy()
         while step >= MIN_STEP:
@@ -213,9 +214,12 @@ def mode_label(share: dict[str, float]) -> str:
 
 
 def max_real_part(ws: Workspace, eq: Equilibrium, p: np.ndarray) -> float:
-    """The largest real part of the eigenvalues at ``eq`` (no eigenvectors)."""
+    """The largest real part of the eigenvalues at ``eq`` (no eigenvectors), from the
+    diagonal blocks of the Jacobian's block-triangular form."""
     ws.k.jacobian(eq.x, p, ws.J)
-    return float(np.linalg.eigvals(ws.J).real.max())
+    if len(ws.k.blocks) <= 1:
+        return float(np.linalg.eigvals(ws.J).real.max())
+    return max(float(np.linalg.eigvals(ws.J[np.ix_(b, b)]).real.max()) for b in ws.k.blocks)
 
 
 def stability(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None) -> Stability:

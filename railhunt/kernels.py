@@ -15,6 +15,10 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
 from railhunt.sourcehash import DERIVATION_DIR, GENERATED_DIR, file_hash, source_hash
 
 DOFS = (6, 14, 20, 21)
@@ -89,6 +93,9 @@ class Kernels:
     residual: Callable
     jacobian: Callable
     beta: Callable
+    #: state indices of the diagonal blocks of the Jacobian's block-triangular form
+    #: (its strongly connected components): the eigenvalues are those of the blocks
+    blocks: tuple[np.ndarray, ...] = ()
 
     @property
     def n_states(self) -> int:
@@ -124,4 +131,13 @@ def load(dof: int, creep: str) -> Kernels:
     if module.SOURCE_HASH != man["source_hash"] or list(module.STATE_NAMES) != entry["states"]:
         raise StaleKernelsError(f"generated/{name}.py does not match the manifest: {REGENERATE}")
     return Kernels(name, dof, creep, tuple(module.STATE_NAMES), tuple(module.PARAM_NAMES),
-                   tuple(module.CREEP_NAMES), module.residual, module.jacobian, module.beta)
+                   tuple(module.CREEP_NAMES), module.residual, module.jacobian, module.beta,
+                   diagonal_blocks(module.JACOBIAN_PATTERN, module.N_STATES))
+
+
+def diagonal_blocks(pattern, n: int) -> tuple[np.ndarray, ...]:
+    """The strongly connected components of the graph i -> j for each nonzero (i, j)."""
+    rows, cols = np.array(pattern, dtype=int).T
+    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    count, labels = connected_components(graph, directed=True, connection="strong")
+    return tuple(np.flatnonzero(labels == c) for c in range(count))

@@ -149,3 +149,20 @@ def test_unknown_model_is_a_value_error():
         kernels.load(7, "linear")
     with pytest.raises(ValueError, match="creep"):
         kernels.load(20, "cubic")
+
+
+@pytest.mark.parametrize("dof,creep", [(20, "nonlinear"), (21, "linear"), (6, "nonlinear")])
+def test_block_eigenvalues_are_the_full_eigenvalues(dof, creep):
+    """The Jacobian's block-triangular form (strongly connected components of its
+    pattern) has the same eigenvalues as the full matrix."""
+    k = kernels.load(dof, creep)
+    assert sorted(np.concatenate(k.blocks)) == list(range(k.n_states))
+    rng = np.random.default_rng(5)
+    J = np.empty((k.n_states, k.n_states))
+    k.jacobian(random_state(k.state_names, rng), random_params(rng), J)
+    pattern = set(kernels.importlib.import_module(f"generated.{k.name}").JACOBIAN_PATTERN)
+    assert {(int(r), int(c)) for r, c in zip(*np.nonzero(J))} <= pattern
+    full = np.sort_complex(np.linalg.eigvals(J))
+    blocks = np.sort_complex(np.concatenate([np.linalg.eigvals(J[np.ix_(b, b)])
+                                             for b in k.blocks]))
+    np.testing.assert_allclose(blocks, full, rtol=1e-8, atol=1e-8)
