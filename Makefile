@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: install generate test run bench lint clean
+.PHONY: install generate test run bench figures lint clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -21,6 +21,9 @@ test: $(STAMP)
 
 run: $(STAMP)
 	$(PY) -m railhunt.sweep
+
+figures: $(STAMP)
+	$(PY) -m railhunt.figures
 
 bench: $(STAMP)
 	$(PY) -m benchmarks
