@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+from itertools import product
 from importlib.metadata import version
 from pathlib import Path
 
@@ -15,7 +16,7 @@ import jinja2
 
 from derivation import latex
 from derivation.lowering import LoweredModule, lower
-from derivation.model import CREEPS, DOFS, build_model
+from derivation.model import CREEPS, DOFS, EQUATIONS, build_model
 from derivation.params import CURVE_RADIUS, KERNEL_PARAMS
 from railhunt.sourcehash import DERIVATION_DIR, GENERATED_DIR, file_hash, source_hash
 
@@ -35,10 +36,6 @@ def environment() -> jinja2.Environment:
         loader=jinja2.FileSystemLoader(str(TEMPLATES)),
         undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True,
         keep_trailing_newline=True, autoescape=False)
-
-
-def module_name(dof: int, creep: str) -> str:
-    return f"dof{dof}_{creep}"
 
 
 def render_module(env: jinja2.Environment, m: LoweredModule, digest: str) -> str:
@@ -61,7 +58,8 @@ def _pattern_lines(m: LoweredModule, per_line: int = 8) -> list[str]:
 
 
 def parameter_table() -> list[dict]:
-    return [{"name": p.name, "unit": p.unit, "default": p.default, "source": p.source,
+    return [{"name": p.name, "unit": p.unit, "appendix_unit": p.appendix_unit,
+             "default": p.default, "source": p.source,
              "assumed": p.assumed, "positive": p.positive, "meaning": p.meaning,
              "latex": p.latex} for p in KERNEL_PARAMS]
 
@@ -83,23 +81,23 @@ def generate(out_dir: Path = GENERATED_DIR, log=print) -> list[Path]:
     digest = source_hash(DERIVATION_DIR)
     params = parameter_table()
     modules, written = {}, []
-    for dof in DOFS:
-        for creep in CREEPS:
-            lowered = lower(build_model(dof, creep))
-            path = out_dir / f"{lowered.name}.py"
-            _write(path, render_module(env, lowered, digest))
-            written.append(path)
-            modules[lowered.name] = {
-                "file": path.name, "sha256": file_hash(path), "dof": dof, "creep": creep,
-                "states": list(lowered.state_names), "params": params,
-                "creep_outputs": list(lowered.creep_names),
-                "operations": {"residual": lowered.residual.n_ops,
-                               "jacobian": lowered.jacobian.n_ops,
-                               "beta": lowered.beta.n_ops},
-                "jacobian_nonzeros": lowered.n_jacobian_nonzeros,
-            }
-            log(f"  {path.name}: residual {lowered.residual.n_ops} ops, "
-                f"jacobian {lowered.jacobian.n_ops} ops")
+    for equations, dof, creep in product(EQUATIONS, DOFS, CREEPS):
+        lowered = lower(build_model(dof, creep, equations))
+        path = out_dir / f"{lowered.name}.py"
+        _write(path, render_module(env, lowered, digest))
+        written.append(path)
+        modules[lowered.name] = {
+            "file": path.name, "sha256": file_hash(path), "dof": dof, "creep": creep,
+            "equations": equations,
+            "states": list(lowered.state_names), "params": params,
+            "creep_outputs": list(lowered.creep_names),
+            "operations": {"residual": lowered.residual.n_ops,
+                           "jacobian": lowered.jacobian.n_ops,
+                           "beta": lowered.beta.n_ops},
+            "jacobian_nonzeros": lowered.n_jacobian_nonzeros,
+        }
+        log(f"  {path.name}: residual {lowered.residual.n_ops} ops, "
+            f"jacobian {lowered.jacobian.n_ops} ops")
     init = out_dir / "__init__.py"
     _write(init, env.get_template("package_init.py.j2").render(
         header=header(), notice=NOTICE, modules=sorted(modules)))

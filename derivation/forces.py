@@ -131,6 +131,21 @@ for i in TRUCKS:
              f12 / V * (yd - V * psi + rR * phwd)
              - f22 / V * (psid - V * kappa + V / r0 * delta_R), note="E2")
 
+        # --- Small-angle creep forces (13), (14) and their saturation (12) ------------
+        # used by the audit's re-derivation of (10)-(11); the model uses (36)-(37)
+        FsLx, FsLy, FsRx, FsRy = (sym(f"Fs_{k}{ij}") for k in ("Lx", "Ly", "Rx", "Ry"))
+        _add(f"F_Lx{ij}", "13a", rf"F_{{Lx{ij}}}", FsLx - FsLy * psi)
+        _add(f"F_Ly{ij}", "13b", rf"F_{{Ly{ij}}}", FsLx * psi + FsLy)
+        _add(f"M_Lz{ij}", "13c", rf"M_{{Lz{ij}}}", sym(f"Ms_Lz{ij}"))
+        _add(f"F_Rx{ij}", "14a", rf"F_{{Rx{ij}}}", FsRx - FsRy * psi)
+        _add(f"F_Ry{ij}", "14b", rf"F_{{Ry{ij}}}", FsRx * psi + FsRy)
+        _add(f"M_Rz{ij}", "14c", rf"M_{{Rz{ij}}}", sym(f"Ms_Rz{ij}"))
+        alpha_ij = sp.Symbol(f"alpha_{ij}", real=True)
+        for k, eq in (("Lx", "12a"), ("Ly", "12b"), ("Rx", "12a"), ("Ry", "12b")):
+            _add(f"Fnl_{k}{ij}", eq, rf"F^n_{{{k}{ij}}}", alpha_ij * sym(f"F_{k}{ij}"))
+        for k in ("Lz", "Rz"):
+            _add(f"Mnl_{k}{ij}", "12c", rf"M^n_{{{k}{ij}}}", alpha_ij * sym(f"M_{k}{ij}"))
+
         # --- Heuristic saturation (17)-(19); N = W/2 (Appendix A) --------------------
         for k in "LR":
             _add(f"Fn_{k}{ij}", "19", rf"\lVert F^*_{{{k}{ij}}} \rVert",

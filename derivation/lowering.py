@@ -211,6 +211,7 @@ class LoweredModule:
     name: str
     dof: int
     creep: str
+    equations: str
     state_names: tuple[str, ...]
     param_names: tuple[str, ...]
     creep_names: tuple[str, ...]
@@ -231,6 +232,6 @@ def lower(model: ModelDescription) -> LoweredModule:
                         list(model.intermediates) + derivs, zero_fill=True)
     beta = schedule(model, [(f"out[{k}]", e) for k, e in enumerate(model.creep_outputs)],
                     list(model.intermediates))
-    return LoweredModule(model.name, model.dof, model.creep, model.state_names,
+    return LoweredModule(model.name, model.dof, model.creep, model.equations, model.state_names,
                          model.param_names, model.creep_names, residual, jacobian, beta,
                          len(entries), tuple((e.row, e.col) for e in entries))

@@ -23,6 +23,9 @@ from derivation.symbols import COORD, COORDINATES_21, PARAM, TRUCKS, WHEELSETS, 
 P = PARAM
 DOFS = (6, 14, 20, 21)
 CREEPS = ("linear", "nonlinear")
+#: "paper": the printed suspension forces (24)-(34); "consistent": the same model with
+#: suspension forces from potential energy and dissipation (derivation.consistent)
+EQUATIONS = ("paper", "consistent")
 
 _REMOVED_14 = {"z_t1", "phi_t1", "z_t2", "phi_t2", "z_c", "phi_c"}
 
@@ -112,9 +115,15 @@ def _wheelset_motions(i: int, j: int, alpha: sp.Expr, eqs: tuple[str, str]) -> l
     return [lateral, yaw]
 
 
-def motions(creep: str) -> dict[str, Motion]:
-    """Every equation of motion of the 21-DOF model, by coordinate."""
+def motions(creep: str, equations: str = "paper") -> dict[str, Motion]:
+    """Every equation of motion of the 21-DOF model, by coordinate.
+
+    With ``equations="consistent"`` each printed suspension force or moment is replaced
+    by the generalised force of :mod:`derivation.consistent` on the same coordinate.
+    """
     _check_creep(creep)
+    if equations not in EQUATIONS:
+        raise ValueError(f"unknown equation set {equations!r}; choose from {EQUATIONS}")
     out: dict[str, Motion] = {}
     for i in TRUCKS:
         for j in WHEELSETS:
@@ -124,6 +133,12 @@ def motions(creep: str) -> dict[str, Motion]:
                 pair = _wheelset_motions(i, j, sp.Integer(1), ("38", "39"))
             out.update({m.coord: m for m in pair})
     out.update({m.coord: m for m in _body_motions()})
+    if equations == "consistent":
+        from derivation.consistent import SUSPENSION_OF, generalized_forces
+        Q = generalized_forces()
+        swap = {sym(SUSPENSION_OF[c]): Q[c] for c in COORDINATES_21}
+        out = {c: Motion(m.coord, m.eq, m.lhs, m.rhs.xreplace(swap), "consistent")
+               for c, m in out.items()}
     return {c: out[c] for c in COORDINATES_21}
 
 
@@ -150,8 +165,8 @@ class ModelDescription:
     """What the model builder hands to the lowering step.
 
     Attributes:
-        name: module name, e.g. ``dof20_nonlinear``.
-        dof, creep: which model.
+        name: module name, e.g. ``dof20_nonlinear`` or ``dof20_nonlinear_consistent``.
+        dof, creep, equations: which model.
         states: state symbols ``x = [q; qdot]``.
         params: kernel parameter symbols, in kernel order.
         intermediates: ordered intermediate definitions.
@@ -164,6 +179,7 @@ class ModelDescription:
     name: str
     dof: int
     creep: str
+    equations: str
     states: tuple[sp.Symbol, ...]
     params: tuple[sp.Symbol, ...]
     intermediates: tuple[Intermediate, ...]
@@ -218,7 +234,11 @@ def _creep_intermediates(i: int, j: int) -> list[Intermediate]:
     return items
 
 
-def build_model(dof: int, creep: str) -> ModelDescription:
+def module_name(dof: int, creep: str, equations: str = "paper") -> str:
+    return f"dof{dof}_{creep}" + ("" if equations == "paper" else f"_{equations}")
+
+
+def build_model(dof: int, creep: str, equations: str = "paper") -> ModelDescription:
     """Assemble the ``dof``-DOF model with ``creep`` creep from the 21-DOF equations.
 
     Raises:
@@ -230,7 +250,7 @@ def build_model(dof: int, creep: str) -> ModelDescription:
     coords = MODEL_COORDINATES[dof]
     removed = [c for c in COORDINATES_21 if c not in coords]
     zero = {s: sp.Integer(0) for c in removed for s in (q(c), qd(c))}
-    all_motions = motions(creep)
+    all_motions = motions(creep, equations)
     keep = frozenset(f"alpha_{i}{j}" for i in TRUCKS for j in WHEELSETS)
 
     accelerations, eqs = [], []
@@ -246,7 +266,7 @@ def build_model(dof: int, creep: str) -> ModelDescription:
         intermediates += _creep_intermediates(i, j)
     creep_outputs = tuple(sym(f"beta_{i}{j}") for i, j in wheelsets_of(dof))
     return ModelDescription(
-        name=f"dof{dof}_{creep}", dof=dof, creep=creep,
+        name=module_name(dof, creep, equations), dof=dof, creep=creep, equations=equations,
         states=tuple([q(c) for c in coords] + [qd(c) for c in coords]),
         params=tuple(P[p.name] for p in KERNEL_PARAMS),
         intermediates=tuple(intermediates), residual=residual, residual_eqs=residual_eqs,

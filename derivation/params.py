@@ -28,6 +28,8 @@ class Param:
         meaning: one line for people.
         assumed: True where the paper does not give the value.
         positive: True where zero or negative values are not physical.
+        printed_unit: the unit Appendix A prints, where it differs from ``unit``
+            (the unit the equations need); the audit checks both.
     """
 
     name: str
@@ -38,10 +40,16 @@ class Param:
     meaning: str
     assumed: bool = False
     positive: bool = False
+    printed_unit: str | None = None
+
+    @property
+    def appendix_unit(self) -> str:
+        return self.printed_unit or self.unit
 
 
-def _p(name, latex, default, unit, meaning, source=APPENDIX, assumed=False, positive=False):
-    return Param(name, latex, default, unit, source, meaning, assumed, positive)
+def _p(name, latex, default, unit, meaning, source=APPENDIX, assumed=False, positive=False,
+       printed_unit=None):
+    return Param(name, latex, default, unit, source, meaning, assumed, positive, printed_unit)
 
 
 _ASSUMED_ICY = "assumed (= Icz; not in Appendix A)"
@@ -96,8 +104,9 @@ PHYSICAL: tuple[Param, ...] = (
        "flange clearance (bounds the validity of tread contact)", positive=True),
     _p("f11", "f_{11}", 2.212e6, "N", "lateral creep coefficient"),
     _p("f12", "f_{12}", 3120.0, "N m",
-       "lateral/spin creep coefficient (Appendix A prints N m^2)"),
-    _p("f22", "f_{22}", 16.0, "N m^2", "spin creep coefficient (Appendix A prints N)"),
+       "lateral/spin creep coefficient (Appendix A prints N m^2)", printed_unit="N m^2"),
+    _p("f22", "f_{22}", 16.0, "N m^2", "spin creep coefficient (Appendix A prints N)",
+       printed_unit="N"),
     _p("f33", "f_{33}", 2.563e6, "N", "longitudinal creep coefficient"),
     _p("W", "W", 5.6e4, "N", "axle load", positive=True),
     _p("mu", r"\mu", 0.2, "-", "friction coefficient", positive=True),

@@ -52,6 +52,9 @@ def add_model_args(ap: argparse.ArgumentParser, multiple: bool, default_dof=20,
                         help=f"model size (default {default_dof})")
         ap.add_argument("--creep", choices=kernels.CREEPS, default=default_creep,
                         help=f"creep model (default {default_creep})")
+    ap.add_argument("--equations", choices=kernels.EQUATIONS, default="paper",
+                    help="paper: the printed suspension forces (24)-(34) (default); "
+                         "consistent: derived from the springs' energy (see the audit)")
     ap.add_argument("--track", choices=("curved", "tangent"), default="curved",
                     help="curved: the Appendix curve R = 6250 m, phise = 0.0873 rad "
                          "(default); tangent: R = inf, phise = 0")

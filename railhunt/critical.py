@@ -93,6 +93,7 @@ class CriticalResult:
     creep: str
     params: Parameters
     speed_range: tuple[float, float]
+    equations: str = "paper"
     vcr_kmh: float | None = None
     frequency_hz: float | None = None
     mode: tuple[str, ...] = ()
@@ -113,7 +114,8 @@ class CriticalResult:
         """One paragraph for people."""
         lo, hi = self.speed_range
         top = self.equilibrium_lost_kmh or hi
-        lines = [f"{self.dof}-DOF, {self.creep} creep, "
+        eqs = "" if self.equations == "paper" else f", {self.equations} equations"
+        lines = [f"{self.dof}-DOF, {self.creep} creep{eqs}, "
                  f"R = {self.params.values['R']:g} m, phise = {self.params.values['phise']:g} rad:"]
         if self.vcr_kmh is None:
             lines.append(f"  no instability up to {top:.2f} km/h")
@@ -146,7 +148,8 @@ class CriticalResult:
 
     def as_dict(self) -> dict:
         return {
-            "dof": self.dof, "creep": self.creep, "status": self.status,
+            "dof": self.dof, "creep": self.creep, "equations": self.equations,
+            "status": self.status,
             "vcr_kmh": _r(self.vcr_kmh),
             "frequency_hz": None if self.frequency_hz is None else round(self.frequency_hz, 4),
             "mode": list(self.mode), "mode_body": self.mode_body,
@@ -223,16 +226,17 @@ def _loss_speed(tr: _Tracer, v_ok: float, eq_ok: Equilibrium, v_bad: float) -> f
 
 
 def search(dof: int, creep: str, params: Parameters,
-           speed_range: tuple[float, float] = SPEED_RANGE) -> CriticalResult:
+           speed_range: tuple[float, float] = SPEED_RANGE,
+           equations: str = "paper") -> CriticalResult:
     """Every interval of instability of the model within ``speed_range`` (km/h).
 
     Raises:
         EquilibriumError: if there is no equilibrium at the lower end of the range.
     """
     lo, hi = speed_range
-    ws = Workspace(kernels.load(dof, creep))
+    ws = Workspace(kernels.load(dof, creep, equations))
     tr = _Tracer(ws, params)
-    result = CriticalResult(dof, creep, params, (lo, hi))
+    result = CriticalResult(dof, creep, params, (lo, hi), equations)
     crossings: list[tuple[float, bool]] = []  # (speed, becomes unstable)
 
     def note_flags(v: float, eq: Equilibrium):
@@ -313,7 +317,8 @@ def _as_parameters(params, track: str) -> Parameters:
 
 def critical_speed(dof: int = 20, creep: str = "nonlinear", params=None,
                    track: str = "curved",
-                   speed_range: tuple[float, float] = SPEED_RANGE) -> CriticalResult:
+                   speed_range: tuple[float, float] = SPEED_RANGE,
+                   equations: str = "paper") -> CriticalResult:
     """The critical hunting speed and every interval of instability.
 
     Args:
@@ -323,12 +328,13 @@ def critical_speed(dof: int = 20, creep: str = "nonlinear", params=None,
             canonical name (``{"Kpx": 1.2e6, "R": 4000}``).
         track: "curved" (the Appendix curve) or "tangent"; overrides in ``params`` win.
         speed_range: (low, high) in km/h.
+        equations: "paper" (the printed suspension forces) or "consistent".
 
     Returns:
         A :class:`CriticalResult`.
     """
     lo, hi = check_speed_range(speed_range)
-    return search(dof, creep, _as_parameters(params, track), (lo, hi))
+    return search(dof, creep, _as_parameters(params, track), (lo, hi), equations)
 
 
 def check_speed_range(speed_range) -> tuple[float, float]:
@@ -342,14 +348,14 @@ def check_speed_range(speed_range) -> tuple[float, float]:
 
 
 def scan(dof: int = 20, creep: str = "nonlinear", params=None, track: str = "curved",
-         speeds=None) -> list[Stability | EquilibriumError]:
+         speeds=None, equations: str = "paper") -> list[Stability | EquilibriumError]:
     """Stability at each speed (km/h) with continuation: the paper's Fig. 4.
 
     Speeds at which no equilibrium exists give the :class:`EquilibriumError` instead.
     """
     params = _as_parameters(params, track)
     speeds = np.arange(10.0, 701.0, 10.0) if speeds is None else speeds
-    tr = _Tracer(Workspace(kernels.load(dof, creep)), params)
+    tr = _Tracer(Workspace(kernels.load(dof, creep, equations)), params)
     out: list[Stability | EquilibriumError] = []
     x = None
     for v in speeds:
@@ -380,7 +386,8 @@ def _run(args) -> int:
     from railhunt import cli
     params = cli.parameters(args)
     result = critical_speed(args.dof, args.creep, params,
-                            speed_range=cli.speed_range(args.speed_range))
+                            speed_range=cli.speed_range(args.speed_range),
+                            equations=args.equations)
     if args.json:
         print(json.dumps(result.as_dict(), indent=1))
     else:

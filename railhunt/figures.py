@@ -102,10 +102,11 @@ ALL = ("fig4",) + tuple(FIGURES)
 
 # --- computing ---------------------------------------------------------------------
 
-def solve_point(dof: int, creep: str, overrides: tuple[tuple[str, float], ...]) -> dict:
+def solve_point(dof: int, creep: str, overrides: tuple[tuple[str, float], ...],
+                equations: str = "paper") -> dict:
     """One critical speed search as plain data (a failed equilibrium is data too)."""
     try:
-        return critical_speed(dof, creep, dict(overrides)).as_dict()
+        return critical_speed(dof, creep, dict(overrides), equations=equations).as_dict()
     except EquilibriumError as exc:
         return {"status": "failed", "message": str(exc), "vcr_kmh": None, "intervals": [],
                 "mode_body": None, "frequency_hz": None, "flags": [],
@@ -120,17 +121,18 @@ def _tasks(fig: Figure, quick: bool):
                 yield panel, curve, float(x), tuple(sorted(overrides.items()))
 
 
-def compute(figs: list[Figure], quick: bool, jobs: int) -> dict:
+def compute(figs: list[Figure], quick: bool, jobs: int, equations: str = "paper") -> dict:
     """Every point of every figure: {(fig, panel, curve, x): result}."""
     tasks = [(f.name, *t) for f in figs for t in _tasks(f, quick)]
-    unique = sorted({(c.dof, c.creep, o) for _, _, c, _, o in tasks},
+    unique = sorted({(c.dof, c.creep, o, equations) for _, _, c, _, o in tasks},
                     key=lambda t: (t[0], t[1], repr(t[2])))
     if jobs > 1:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
             results = dict(zip(unique, pool.map(solve_point, *zip(*unique), chunksize=4)))
     else:
         results = {u: solve_point(*u) for u in unique}
-    return {(fn, panel, c, x): results[(c.dof, c.creep, o)] for fn, panel, c, x, o in tasks}
+    return {(fn, panel, c, x): results[(c.dof, c.creep, o, equations)]
+            for fn, panel, c, x, o in tasks}
 
 
 @dataclass
@@ -478,7 +480,7 @@ def _unit(name):
     return table()[name].unit
 
 
-def fig4(out: Path, quick: bool) -> tuple[list[str], list[dict]]:
+def fig4(out: Path, quick: bool, equations: str = "paper") -> list[dict]:
     """Max real part against speed, 6/14/20 DOF, both creep models; data, plot."""
     from railhunt.plotting import save, subplots
     step = 25.0 if quick else 5.0
@@ -487,7 +489,7 @@ def fig4(out: Path, quick: bool) -> tuple[list[str], list[dict]]:
     rows = []
     for d in FIG4_DOFS:
         for c in ("linear", "nonlinear"):
-            res = scan(d, c, Parameters(), speeds=speeds)
+            res = scan(d, c, Parameters(), speeds=speeds, equations=equations)
             ys = [np.nan if isinstance(r, EquilibriumError) else r.max_real for r in res]
             rows += [{"dof": d, "creep": c, "speed_kmh": float(v), "max_real": y}
                      for v, y in zip(speeds, ys)]
@@ -568,7 +570,7 @@ def _grid_text(fig: Figure, quick: bool) -> str:
 
 
 def report(out: Path, figs: list[str], claim_list: list[Claim], quick: bool, wall: float,
-           note_118: str, argv: list[str]) -> Path:
+           note_118: str, argv: list[str], equations: str = "paper") -> Path:
     man = kernels.manifest()
     lines = ["# railhunt and the paper's Figures 4 to 11", "",
              f"Made by `{' '.join(['python -m railhunt.figures', *argv])}`" +
@@ -576,7 +578,7 @@ def report(out: Path, figs: list[str], claim_list: list[Claim], quick: bool, wal
              f"(Python {platform.python_version()}, numpy {version('numpy')}, "
              f"numba {version('numba')}; model hash `{man['source_hash'][:12]}`)."
              + (" **Quick mode: coarse grids.**" if quick else ""), "",
-             "Every value is what railhunt's model gives (MODEL.md, `paper` equations, "
+             f"Every value is what railhunt's model gives (MODEL.md, `{equations}` equations, "
              "Appendix A values except as each caption says; assumed values Icy, hc, Cpx, "
              "Cpy, g at their defaults). Vcr is the lowest speed in 10-700 km/h at which "
              "the largest real part of the eigenvalues becomes positive (the paper's "
@@ -633,6 +635,8 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--only", default=",".join(ALL), metavar="FIG[,FIG...]",
                     help="which figures: " + ", ".join(ALL) + " (default all)")
     ap.add_argument("--jobs", type=int, default=2, help="local processes (default 2)")
+    ap.add_argument("--equations", choices=kernels.EQUATIONS, default="paper",
+                    help="the equation set (default paper)")
     return ap
 
 
@@ -648,17 +652,17 @@ def _run(args) -> int:
     _check_writable(args.out)
     start = time.perf_counter()
     figs = [FIGURES[n] for n in names if n != "fig4"]
-    points = compute(figs, args.quick, args.jobs)
+    points = compute(figs, args.quick, args.jobs, args.equations)
     claim_list: list[Claim] = []
     if "fig4" in names:
-        claim_list += fig4_claims(fig4(args.out, args.quick))
+        claim_list += fig4_claims(fig4(args.out, args.quick, args.equations))
     for f in figs:
         write_csv(args.out / f"{f.name}.csv", f, points, args.quick)
         plot_figure(args.out / f"{f.name}.png", f, points, args.quick)
     claim_list += claims(Data(points, args.quick), {f.name for f in figs})
     note = claim_118(args.quick)
     path = report(args.out, names, claim_list, args.quick, time.perf_counter() - start, note,
-                  args.argv)
+                  args.argv, args.equations)
     for c in claim_list:
         print(f"{c.figure:>6}  {c.verdict:<10} {c.text}")
     print(f"wrote {path} and the figures' CSV and PNG files "

@@ -23,6 +23,7 @@ from railhunt.sourcehash import DERIVATION_DIR, GENERATED_DIR, file_hash, source
 
 DOFS = (6, 14, 20, 21)
 CREEPS = ("linear", "nonlinear")
+EQUATIONS = ("paper", "consistent")
 REGENERATE = "run `make generate`"
 
 
@@ -87,6 +88,7 @@ class Kernels:
     name: str
     dof: int
     creep: str
+    equations: str
     state_names: tuple[str, ...]
     param_names: tuple[str, ...]
     creep_names: tuple[str, ...]
@@ -106,31 +108,34 @@ class Kernels:
         return len(self.state_names) // 2
 
 
-def module_name(dof: int, creep: str) -> str:
-    return f"dof{dof}_{creep}"
+def module_name(dof: int, creep: str, equations: str = "paper") -> str:
+    return f"dof{dof}_{creep}" + ("" if equations == "paper" else f"_{equations}")
 
 
 @lru_cache(maxsize=None)
-def load(dof: int, creep: str) -> Kernels:
-    """The kernels of the ``dof``-DOF model with ``creep`` creep.
+def load(dof: int, creep: str, equations: str = "paper") -> Kernels:
+    """The kernels of the ``dof``-DOF model with ``creep`` creep and the ``equations``
+    set ("paper": the printed suspension forces; "consistent": derived from energy).
 
     Raises:
-        ValueError: unknown ``dof`` or ``creep``.
+        ValueError: unknown ``dof``, ``creep`` or ``equations``.
         StaleKernelsError: generated/ is missing or stale.
     """
     if dof not in DOFS:
         raise ValueError(f"unknown --dof {dof}; choose from {', '.join(map(str, DOFS))}")
     if creep not in CREEPS:
         raise ValueError(f"unknown --creep {creep!r}; choose from {', '.join(CREEPS)}")
+    if equations not in EQUATIONS:
+        raise ValueError(f"unknown --equations {equations!r}; choose from {', '.join(EQUATIONS)}")
     man = manifest()
-    name = module_name(dof, creep)
+    name = module_name(dof, creep, equations)
     entry = man["modules"].get(name)
     if entry is None:
         raise StaleKernelsError(f"generated/ has no module {name}: {REGENERATE}")
     module = importlib.import_module(f"generated.{name}")
     if module.SOURCE_HASH != man["source_hash"] or list(module.STATE_NAMES) != entry["states"]:
         raise StaleKernelsError(f"generated/{name}.py does not match the manifest: {REGENERATE}")
-    return Kernels(name, dof, creep, tuple(module.STATE_NAMES), tuple(module.PARAM_NAMES),
+    return Kernels(name, dof, creep, equations, tuple(module.STATE_NAMES), tuple(module.PARAM_NAMES),
                    tuple(module.CREEP_NAMES), module.residual, module.jacobian, module.beta,
                    diagonal_blocks(module.JACOBIAN_PATTERN, module.N_STATES))
 

@@ -31,10 +31,10 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
-def rows(dof: int, creep: str, params, speeds) -> list[dict]:
+def rows(dof: int, creep: str, params, speeds, equations: str = "paper") -> list[dict]:
     """One dict per speed: max real part, frequency, mode, flags (or the failure)."""
     out = []
-    for v, r in zip(speeds, scan(dof, creep, params, speeds=speeds)):
+    for v, r in zip(speeds, scan(dof, creep, params, speeds=speeds, equations=equations)):
         if isinstance(r, EquilibriumError):
             out.append({"speed_kmh": float(v), "max_real": None, "status": "no-equilibrium",
                         "message": str(r)})
@@ -62,7 +62,7 @@ def _run(args) -> int:
         _check_plot_path(args.plot)
     speeds = np.arange(lo, hi + 1e-9 * step, step)
     models = [(d, c) for d in (args.dof or [6, 14, 20]) for c in (args.creep or ["nonlinear"])]
-    results = {f"{d}-DOF {c}": rows(d, c, params, speeds) for d, c in models}
+    results = {f"{d}-DOF {c}": rows(d, c, params, speeds, args.equations) for d, c in models}
     if args.json:
         print(json.dumps(results, indent=1))
     else:

@@ -137,14 +137,14 @@ def _fmt(v) -> str:
 
 
 def compute_point(point: Point, names: tuple[str, ...], base: dict, track: str,
-                  speed_range: tuple[float, float]) -> dict:
+                  speed_range: tuple[float, float], equations: str = "paper") -> dict:
     """One grid point: a row of results.csv (never raises for a failed equilibrium)."""
     overrides = dict(base, **dict(zip(names, point.values)))
     row = {"dof": str(point.dof), "creep": point.creep}
     row.update({n: repr(v) for n, v in zip(names, point.values)})
     try:
         r = critical_speed(point.dof, point.creep, Parameters(overrides, track),
-                           speed_range=speed_range).as_dict()
+                           speed_range=speed_range, equations=equations).as_dict()
     except EquilibriumError as exc:
         row.update({"vcr_kmh": "", "frequency_hz": "", "mode": "", "mode_body": "",
                     "intervals": "", "flags": "", "equilibrium_lost_kmh": "",
@@ -167,7 +167,7 @@ def _spec(args, axes, dofs, creeps, params: Parameters, speed_range) -> dict:
     return {
         "config": {
             "vary": {a.name: list(a.values) for a in axes},
-            "dof": dofs, "creep": creeps, "track": args.track,
+            "dof": dofs, "creep": creeps, "equations": args.equations, "track": args.track,
             "speed_range_kmh": list(speed_range),
             "params": params.as_dict(),
             "assumed": params.assumed(),
@@ -298,11 +298,12 @@ def _run(args) -> int:
         try:
             if args.jobs == 1:
                 for p in todo:
-                    record(compute_point(p, names, base, args.track, speed_range))
+                    record(compute_point(p, names, base, args.track, speed_range,
+                                         args.equations))
             else:
                 with ProcessPoolExecutor(max_workers=args.jobs) as pool:
                     futures = [pool.submit(compute_point, p, names, base, args.track,
-                                           speed_range) for p in todo]
+                                           speed_range, args.equations) for p in todo]
                     for fut in as_completed(futures):
                         record(fut.result())
         except KeyboardInterrupt:

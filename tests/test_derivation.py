@@ -14,27 +14,27 @@ from derivation import latex
 from derivation.__main__ import main as derivation_main
 from derivation.codegen import generate
 from derivation.lowering import UnknownSymbolError, lower
-from derivation.model import CREEPS, DOFS, build_model
+from derivation.model import CREEPS, DOFS, EQUATIONS, build_model
 from helpers import jacobian_mismatch, random_params, random_state
 from railhunt import kernels
 from railhunt.sourcehash import GENERATED_DIR
 
 pytestmark = pytest.mark.derivation
-MODELS = [(d, c) for d in DOFS for c in CREEPS]
+MODELS = [(d, c, e) for e in EQUATIONS for d in DOFS for c in CREEPS]
 N_POINTS = 50
 
 
-@pytest.fixture(scope="module", params=MODELS, ids=lambda m: f"dof{m[0]}_{m[1]}")
+@pytest.fixture(scope="module", params=MODELS, ids=lambda m: f"dof{m[0]}_{m[1]}_{m[2]}")
 def symbolic(request):
-    dof, creep = request.param
-    model = build_model(dof, creep)
+    dof, creep, equations = request.param
+    model = build_model(dof, creep, equations)
     expanded = model.expanded(model.residual)
     f = sp.lambdify([model.states, model.params], expanded, modules="numpy", cse=True)
     jac = sp.Matrix(expanded).jacobian(model.states)
     J = sp.lambdify([model.states, model.params], jac, modules="numpy", cse=True)
     beta = sp.lambdify([model.states, model.params], model.expanded(model.creep_outputs),
                        modules="numpy", cse=True)
-    return model, kernels.load(dof, creep), f, J, beta
+    return model, kernels.load(dof, creep, equations), f, J, beta
 
 
 def test_kernel_matches_lambdify(symbolic):

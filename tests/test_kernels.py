@@ -13,8 +13,8 @@ from railhunt import kernels
 from railhunt.kernels import StaleKernelsError, check_manifest
 from railhunt.sourcehash import DERIVATION_DIR, GENERATED_DIR
 
-MODELS = [(d, c) for d in kernels.DOFS for c in kernels.CREEPS]
-IDS = [f"dof{d}_{c}" for d, c in MODELS]
+MODELS = [(d, c, e) for e in kernels.EQUATIONS for d in kernels.DOFS for c in kernels.CREEPS]
+IDS = [kernels.module_name(d, c, e) for d, c, e in MODELS]
 FD_TOL = 1e-6
 
 
@@ -24,9 +24,9 @@ def fd_check(k, x, p, jacobian=None) -> float:
     return jacobian_mismatch(J, fd_jacobian(k.residual, x, p))
 
 
-@pytest.mark.parametrize("dof,creep", MODELS, ids=IDS)
-def test_jacobian_matches_finite_differences(dof, creep):
-    k = kernels.load(dof, creep)
+@pytest.mark.parametrize("dof,creep,equations", MODELS, ids=IDS)
+def test_jacobian_matches_finite_differences(dof, creep, equations):
+    k = kernels.load(dof, creep, equations)
     rng = np.random.default_rng(dof)
     for n in range(10):
         x = random_state(k.state_names, rng)
@@ -74,12 +74,13 @@ def _embed(x_small, small, big):
     return x
 
 
+@pytest.mark.parametrize("equations", kernels.EQUATIONS)
 @pytest.mark.parametrize("creep", kernels.CREEPS)
 @pytest.mark.parametrize("small,big", [(20, 21), (14, 20), (6, 14)])
-def test_reduction_consistency(small, big, creep):
+def test_reduction_consistency(small, big, creep, equations):
     """The reduced residual equals the larger one with the removed coordinates at 0
     (for 6 from 14 also the car body fixed), on the equations they share."""
-    ks, kb = kernels.load(small, creep), kernels.load(big, creep)
+    ks, kb = kernels.load(small, creep, equations), kernels.load(big, creep, equations)
     rng = np.random.default_rng(small * 100 + big)
     fs, fb = np.empty(ks.n_states), np.empty(kb.n_states)
     for _ in range(20):
@@ -94,11 +95,11 @@ def test_reduction_consistency(small, big, creep):
 _MIRRORED = ("y", "phi", "psi")
 
 
-@pytest.mark.parametrize("dof,creep", MODELS, ids=IDS)
-def test_mirror_symmetry(dof, creep):
+@pytest.mark.parametrize("dof,creep,equations", MODELS, ids=IDS)
+def test_mirror_symmetry(dof, creep, equations):
     """Flipping every lateral, roll and yaw coordinate and rate with kappa and phise
     flips the same components of f and leaves the others."""
-    k = kernels.load(dof, creep)
+    k = kernels.load(dof, creep, equations)
     sign = np.array([-1.0 if n.split("_")[0] in _MIRRORED else 1.0 for n in k.state_names])
     assert -1.0 in sign
     rng = np.random.default_rng(dof + 1)
@@ -115,7 +116,7 @@ def test_mirror_symmetry(dof, creep):
 
 def test_manifest_matches_sources():
     man = check_manifest()
-    assert set(man["modules"]) == {kernels.module_name(d, c) for d, c in MODELS}
+    assert set(man["modules"]) == {kernels.module_name(d, c, e) for d, c, e in MODELS}
     for entry in man["modules"].values():
         names = [p["name"] for p in entry["params"]]
         assert names[-3:] == ["kappa", "phise", "V"]

@@ -12,7 +12,7 @@ from railhunt.critical import critical_speed, scan
 from railhunt.params import KMH, Parameters
 
 MODELS = [(d, c) for d in kernels.DOFS for c in kernels.CREEPS]
-IDS = [f"dof{d}_{c}" for d, c in MODELS]
+IDS = [kernels.module_name(d, c) for d, c in MODELS]
 
 
 @pytest.mark.parametrize("dof,creep", MODELS, ids=IDS)

@@ -123,10 +123,10 @@ def test_resume_refuses_other_settings(clean, tmp_path, capsys):
 def test_failed_point_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):
     real = sweep.critical_speed
 
-    def sometimes_failing(dof, creep, params, speed_range):
+    def sometimes_failing(dof, creep, params, speed_range, equations):
         if params.values["Kpx"] == 8e5:
             raise EquilibriumError(10.0, 0.5, 3.2, "test failure")
-        return real(dof, creep, params, speed_range=speed_range)
+        return real(dof, creep, params, speed_range=speed_range, equations=equations)
 
     monkeypatch.setattr(sweep, "critical_speed", sometimes_failing)
     assert sweep.main(["--vary", "Kpx=4e5,8e5,1.2e6", "--dof", "6", "--creep", "linear",
