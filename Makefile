@@ -15,6 +15,7 @@ install: $(STAMP)
 
 generate: $(STAMP)
 	PYTHONHASHSEED=0 $(PY) -m derivation generate
+	PYTHONHASHSEED=0 $(PY) -m derivation audit
 
 test: $(STAMP)
 	$(PY) -m pytest -q

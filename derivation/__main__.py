@@ -1,7 +1,8 @@
-"""Command line of the derivation: ``python -m derivation {generate,latex}``.
+"""Command line of the derivation: ``python -m derivation {generate,latex,audit}``.
 
     python -m derivation generate [--out DIR]
     python -m derivation latex --dof {6,14,20,21} --creep {linear,nonlinear} [--document]
+    python -m derivation audit [--out DIR] [--no-speeds]
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import time
 from pathlib import Path
 
 from derivation.lowering import UnknownSymbolError
-from derivation.model import CREEPS, DOFS
+from derivation.model import CREEPS, DOFS, EQUATIONS
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -27,6 +28,12 @@ def _parser() -> argparse.ArgumentParser:
     lx.add_argument("--creep", choices=CREEPS, default="nonlinear")
     lx.add_argument("--document", action="store_true",
                     help="print a complete, compilable LaTeX document")
+    lx.add_argument("--equations", choices=EQUATIONS, default="paper")
+    au = sub.add_parser("audit", help="check the paper's equations; write audit.md/json")
+    au.add_argument("--out", type=Path, default=None,
+                    help="output folder (default: generated/ of this repository)")
+    au.add_argument("--no-speeds", action="store_true",
+                    help="leave out the critical speed table (no kernels needed)")
     return ap
 
 
@@ -37,10 +44,12 @@ def main(argv: list[str] | None = None) -> int:
         return int(exc.code or 0)
     if args.command == "latex":
         from derivation import latex
-        text = latex.document(args.dof, args.creep) if args.document else \
-            latex.fragment(args.dof, args.creep)
+        text = latex.document(args.dof, args.creep, args.equations) if args.document else \
+            latex.fragment(args.dof, args.creep, args.equations)
         sys.stdout.write(text)
         return 0
+    if args.command == "audit":
+        return _audit(args)
     from derivation.codegen import generate
     from railhunt.sourcehash import GENERATED_DIR
     out = args.out or GENERATED_DIR
@@ -54,6 +63,24 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: cannot write {out}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     print(f"wrote {len(written)} files to {out} in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+def _audit(args) -> int:
+    from derivation import audit
+    from railhunt.kernels import StaleKernelsError
+    from railhunt.sourcehash import GENERATED_DIR
+    try:
+        findings = audit.run(speeds=not args.no_speeds)
+        paths = audit.write(findings, args.out or GENERATED_DIR)
+    except StaleKernelsError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"error: cannot write the audit: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    print("\n".join(audit.summary(findings)))
+    print(f"wrote {', '.join(str(p) for p in paths)}")
     return 0
 
 

@@ -12,7 +12,8 @@ element's forces on its two bodies are equal and opposite.
 Geometry (MODEL.md E9): truck ``i`` at ``x = +Lc`` (front) or ``-Lc``; wheelset ``j``
 at ``x = +L1`` (front) or ``-L1`` from its truck centre, the primary lateral dampers at
 ``+-L2``; primary longitudinal, yaw and vertical elements at ``+-b1`` laterally,
-secondary longitudinal and vertical springs at ``+-b2``, dampers at ``+-b3``. The
+secondary longitudinal and vertical springs at ``+-b2``, dampers at ``+-b3``; the
+primary lateral dampers' wheelset ends sit on an arm ``L2 - L1`` from the axle. The
 primary lateral elements act ``hT`` below the truck's roll axis, the secondary
 lateral elements ``hc - hT`` below the car body's (the arms of (24), (26), (28), (30),
 (32)); the wheelset rolls with the rails, ``phi_w = lam y_w / a`` (35).
@@ -67,7 +68,9 @@ def elements() -> list[Element]:
             yw, psw = q(f"y_w{ij}"), q(f"psi_w{ij}")
             phw = lam * yw / a
             lat = yt + xj * pst + hT * pht - yw
-            lat_d = _rate(yt + xd * pst + hT * pht - yw)
+            # the damper acts at +-L2: its wheelset end sits on an arm L2 - L1 from the
+            # axle, so it joins the same two material points under any rigid motion
+            lat_d = _rate(yt + xd * pst + hT * pht - yw - (xd - xj) * psw)
             out += [
                 Element(f"primary lateral spring, wheelset {ij}", P["Kpy"], (lat, lat), "spring",
                         "24, 26, 28, 29"),

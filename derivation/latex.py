@@ -74,15 +74,18 @@ def _eq_sort_key(eq: str) -> tuple:
     return (float(number), eq)
 
 
-def model_equations(dof: int, creep: str) -> list[tuple[str, str]]:
-    """(section, LaTeX block) of every equation of the model, in the paper's order."""
-    model = build_model(dof, creep)  # validates dof and creep
+def model_equations(dof: int, creep: str, equations: str = "paper") -> list[tuple[str, str]]:
+    """(section, LaTeX block) of every equation of the model, in the paper's order.
+
+    With the `consistent` equations the suspension forces appear expanded in the
+    equations of motion (they have no printed counterpart to name)."""
+    model = build_model(dof, creep, equations)  # validates dof, creep and equations
     coords = MODEL_COORDINATES[dof]
     zero = {s: sp.Integer(0) for c in COORDINATES_21 if c not in coords
             for s in (q(c), qd(c))}
     blocks: list[tuple[str, str]] = []
     used: list[str] = []
-    eoms = motions(model.creep)
+    eoms = motions(model.creep, equations)
     for c in coords:
         m = eoms[c]
         tag = m.eq + (f"; {m.note}" if m.note else "")
@@ -105,10 +108,10 @@ def model_equations(dof: int, creep: str) -> list[tuple[str, str]]:
     return blocks
 
 
-def fragment(dof: int, creep: str) -> str:
+def fragment(dof: int, creep: str, equations: str = "paper") -> str:
     """All equations of the model as LaTeX display blocks, with section comments."""
     out, section = [], None
-    for sec, block in model_equations(dof, creep):
+    for sec, block in model_equations(dof, creep, equations):
         if sec != section:
             out.append(f"% --- {sec} ---")
             section = sec
@@ -116,15 +119,15 @@ def fragment(dof: int, creep: str) -> str:
     return "\n\n".join(out) + "\n"
 
 
-def document(dof: int = 21, creep: str = "nonlinear") -> str:
+def document(dof: int = 21, creep: str = "nonlinear", equations: str = "paper") -> str:
     """A complete, compilable LaTeX document of the model's equations."""
     body, section = [], None
-    for sec, block in model_equations(dof, creep):
+    for sec, block in model_equations(dof, creep, equations):
         if sec != section:
             body.append(f"\\section*{{{sec}}}")
             section = sec
         body.append(block)
-    title = f"railhunt: the {dof}-DOF model, {creep} creep"
+    title = f"railhunt: the {dof}-DOF model, {creep} creep, {equations} equations"
     return "\n".join([
         r"\documentclass[10pt]{article}",
         r"\usepackage[a4paper,margin=1.8cm]{geometry}",

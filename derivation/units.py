@@ -76,19 +76,24 @@ class Inhomogeneity:
     Attributes:
         where: the paper's equation number and what it is.
         expr: the sum.
-        majority: the dimension most of its terms have.
+        majority: the dimension most of its terms have (None: no strict majority).
         terms: (term, its dimension) of every term that differs from the majority.
     """
 
     where: str
     expr: sp.Expr
-    majority: Dim
+    majority: Dim | None
     terms: tuple[tuple[sp.Expr, Dim], ...]
 
 
 class _Checker:
-    def __init__(self, dims: dict, named: dict, where: str):
+    """Dimensions bottom-up. In each sum the reference dimension is the majority of the
+    terms free of the ``suspects`` (parameters whose unit is in question), or of all
+    terms if every term has one; with no strict majority every term is reported."""
+
+    def __init__(self, dims: dict, named: dict, where: str, suspects=frozenset()):
         self.dims, self.named, self.where = dims, named, where
+        self.suspects = frozenset(suspects)
         self.found: list[Inhomogeneity] = []
 
     def dim(self, e) -> Dim:
@@ -124,15 +129,17 @@ class _Checker:
         for c in conds:
             if c not in (sp.true, sp.false):
                 self.dim(c)
+        trusted = [d for p, d in zip(parts, dims) if not (p.free_symbols & self.suspects)]
+        pool = trusted or dims
         counts: dict[Dim, int] = {}
-        for d in dims:
+        for d in pool:
             counts[d] = counts.get(d, 0) + 1
         majority = max(counts, key=lambda d: (counts[d], d != NONE))
-        tie = len(counts) > 1 and 2 * counts[majority] <= len(parts)
-        # without a strict majority every term is listed: none can be blamed alone
+        tie = sum(1 for n in counts.values() if n == counts[majority]) > 1
         odd = tuple((p, d) for p, d in zip(parts, dims) if tie or d != majority)
-        if odd:
-            self.found.append(Inhomogeneity(self.where, whole, majority, odd))
+        if any(d != majority for d in dims):
+            # without a strict majority every term is listed: none can be blamed alone
+            self.found.append(Inhomogeneity(self.where, whole, None if tie else majority, odd))
         return majority
 
 
@@ -152,16 +159,17 @@ def named_dims(library, dims) -> dict[sp.Symbol, Dim]:
     raise RuntimeError(f"cannot order the named quantities: {sorted(pending)[:5]}")
 
 
-def check(expr, dims, named, where: str) -> list[Inhomogeneity]:
+def check(expr, dims, named, where: str, suspects=frozenset()) -> list[Inhomogeneity]:
     """Every inhomogeneous sum in ``expr``."""
-    c = _Checker(dims, named, where)
+    c = _Checker(dims, named, where, suspects)
     c.dim(expr)
     return c.found
 
 
-def check_equation(lhs, rhs, dims, named, where: str) -> list[Inhomogeneity]:
+def check_equation(lhs, rhs, dims, named, where: str, suspects=frozenset()
+                   ) -> list[Inhomogeneity]:
     """An equation ``lhs = rhs``: its two sides' terms together, and every inner sum."""
-    c = _Checker(dims, named, where)
+    c = _Checker(dims, named, where, suspects)
     parts = list(sp.Add.make_args(lhs)) + list(sp.Add.make_args(rhs))
     c.terms(sp.Eq(lhs, rhs, evaluate=False), parts)
     return c.found
@@ -169,6 +177,8 @@ def check_equation(lhs, rhs, dims, named, where: str) -> list[Inhomogeneity]:
 
 def needed_dimension(item: Inhomogeneity, param: sp.Symbol, dims) -> Dim | None:
     """The dimension ``param`` would need for its terms in ``item`` to match."""
+    if item.majority is None:
+        return None
     for term, d in item.terms:
         powers = sp.Mul.make_args(term)
         k = sum((sp.Rational(f.exp) if f.is_Pow and f.base == param else

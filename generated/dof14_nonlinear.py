@@ -106,7 +106,7 @@ MODEL = "dof14_nonlinear"
 DOF = 14
 CREEP = "nonlinear"
 EQUATIONS = "paper"
-SOURCE_HASH = "040dc41c3ab47db25e04e8caa986670d5de5a300e75407fd7b57cfb2c80248f4"
+SOURCE_HASH = "9c39ba7002f7cba7b7f5351ae62aaffb11f793be84c09fb9d4110a37aa7b3e0a"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",

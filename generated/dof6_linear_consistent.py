@@ -11,7 +11,7 @@ Calling convention (all arrays float64, C-contiguous):
 Where one wheel's Kalker forces both vanish, the derivative of their norm (19) is
 taken as zero (a subgradient), so the Jacobian is finite everywhere.
 
-Operation counts: residual 225, jacobian 125 (50 nonzero entries), beta 170.
+Operation counts: residual 277, jacobian 146 (54 nonzero entries), beta 170.
 
 State x (12):
     x[0] = y_w11
@@ -88,7 +88,7 @@ MODEL = "dof6_linear_consistent"
 DOF = 6
 CREEP = "linear"
 EQUATIONS = "consistent"
-SOURCE_HASH = "040dc41c3ab47db25e04e8caa986670d5de5a300e75407fd7b57cfb2c80248f4"
+SOURCE_HASH = "9c39ba7002f7cba7b7f5351ae62aaffb11f793be84c09fb9d4110a37aa7b3e0a"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",
@@ -161,11 +161,11 @@ N_PARAMS = 46
 JACOBIAN_PATTERN = (
     (0, 6), (1, 7), (2, 8), (3, 9), (4, 10), (5, 11), (6, 0), (6, 1),
     (6, 4), (6, 5), (6, 6), (6, 7), (6, 10), (6, 11), (7, 0), (7, 1),
-    (7, 5), (7, 6), (7, 7), (7, 11), (8, 2), (8, 3), (8, 4), (8, 5),
-    (8, 8), (8, 9), (8, 10), (8, 11), (9, 2), (9, 3), (9, 5), (9, 8),
-    (9, 9), (9, 11), (10, 0), (10, 2), (10, 4), (10, 6), (10, 8), (10, 10),
-    (11, 0), (11, 1), (11, 2), (11, 3), (11, 5), (11, 6), (11, 7), (11, 8),
-    (11, 9), (11, 11),
+    (7, 5), (7, 6), (7, 7), (7, 10), (7, 11), (8, 2), (8, 3), (8, 4),
+    (8, 5), (8, 8), (8, 9), (8, 10), (8, 11), (9, 2), (9, 3), (9, 5),
+    (9, 8), (9, 9), (9, 10), (9, 11), (10, 0), (10, 2), (10, 4), (10, 6),
+    (10, 7), (10, 8), (10, 9), (10, 10), (11, 0), (11, 1), (11, 2), (11, 3),
+    (11, 5), (11, 6), (11, 7), (11, 8), (11, 9), (11, 11),
 )
 
 
@@ -243,41 +243,55 @@ def residual(x, p, out):
     t22 = Kpz*t20
     t23 = lam*t10
     t24 = r0*t23*t7
-    t25 = t1*y_w11_dot + t3*y_w11
-    t26 = -2.0*Cpy*y_t1_dot - 2.0*Kpy*y_t1 + W*phise - kappa*mw*t13 - kappa*t11*t12*t13
-    t27 = (1.0/Iwz)
-    t28 = f33*t17
-    t29 = f22*t6 + t28*t6
-    t30 = 2.0*f12
-    t31 = Cpx*t19
-    t32 = psi_w11_dot*t31
-    t33 = Kpx*t19
-    t34 = psi_w11*t33
-    t35 = (1.0/r0)
-    t36 = t23*(Iwy*V*t35 - r0*t9)
-    t37 = 2.0*a*f33*lam*t35
-    t38 = -2.0*Cpx*psi_t1_dot*t18 - 2.0*Kpx*psi_t1*t18 - 2.0*kappa*(f22 + t28)
-    t39 = t1*y_w12_dot
-    t40 = t3*y_w12
-    t41 = t39 + t40
-    t42 = psi_w12_dot*t31
-    t43 = psi_w12*t33
-    t44 = 4.0*Cpy
-    t45 = 4.0*Kpy
-    t46 = 4.0*t18
-    # outputs (225 operations)
+    t25 = t1*y_w11_dot
+    t26 = psi_w11_dot*t1
+    t27 = L2*t26
+    t28 = -L1*t26 + t25 + t27 + t3*y_w11
+    t29 = -2.0*Cpy*y_t1_dot - 2.0*Kpy*y_t1 + W*phise - kappa*mw*t13 - kappa*t11*t12*t13
+    t30 = (1.0/Iwz)
+    t31 = f33*t17
+    t32 = f22*t6 + t31*t6
+    t33 = 2.0*f12
+    t34 = t1*y_t1_dot
+    t35 = L2*t34
+    t36 = Cpx*t19
+    t37 = psi_w11_dot*t36
+    t38 = L1*t34
+    t39 = L2*t25
+    t40 = (L1*L1)
+    t41 = (L2*L2)
+    t42 = t26*t41
+    t43 = Kpx*t19
+    t44 = psi_w11*t43
+    t45 = (1.0/r0)
+    t46 = t23*(Iwy*V*t45 - r0*t9)
+    t47 = 2.0*a*f33*lam*t45
+    t48 = -2.0*Cpx*psi_t1_dot*t18 - 2.0*Cpy*psi_t1_dot*t41 - 2.0*Kpx*psi_t1*t18 + L1*t2 - 2.0*kappa*(f22 + t31)
+    t49 = t1*y_w12_dot
+    t50 = t3*y_w12
+    t51 = psi_w12_dot*t1
+    t52 = L1*t51
+    t53 = -L2*t51 + t49 + t50 + t52
+    t54 = L2*t49
+    t55 = psi_w12_dot*t36
+    t56 = t41*t51
+    t57 = psi_w12*t43
+    t58 = 4.0*Cpy
+    t59 = 4.0*Kpy
+    t60 = 4.0*t18
+    # outputs (277 operations)
     out[0] = y_w11_dot
     out[1] = psi_w11_dot
     out[2] = y_w12_dot
     out[3] = psi_w12_dot
     out[4] = y_t1_dot
     out[5] = psi_t1_dot
-    out[6] = t0*(-t16*y_w11 + t2 - t21*y_w11_dot - t22*y_w11 - t24*y_w11_dot - t25 - t26 + t4 - t7*(-V*psi_w11 + y_w11_dot) - t9*(psi_w11_dot - t8))
-    out[7] = t27*(a*lam*psi_w11*t15 + 2.0*f12*t5*y_w11_dot - psi_w11*t30 - psi_w11_dot*t29 - t32 - t34 - t36*y_w11_dot - t37*y_w11 - t38)
-    out[8] = t0*(-t16*y_w12 - t2 - t21*y_w12_dot - t22*y_w12 - t24*y_w12_dot - t26 - t4 - t41 - t7*(-V*psi_w12 + y_w12_dot) - t9*(psi_w12_dot - t8))
-    out[9] = t27*(a*lam*psi_w12*t15 + 2.0*f12*t5*y_w12_dot - psi_w12*t30 - psi_w12_dot*t29 - t36*y_w12_dot - t37*y_w12 - t38 - t42 - t43)
-    out[10] = (-2.0*Csy*y_t1_dot - 2.0*Ksy*y_t1 + g*mt*(-phise + t14) + t25 + t41 - t44*y_t1_dot - t45*y_t1)/mt
-    out[11] = (-Cpx*psi_t1_dot*t46 + 2.0*Cpy*L2*y_w11_dot - 2.0*Csx*(b3*b3)*psi_t1_dot - Kpx*psi_t1*t46 + 2.0*Kpy*L1*y_w11 - 2.0*Ksx*(b2*b2)*psi_t1 - (L1*L1)*psi_t1*t45 - L1*t40 - (L2*L2)*psi_t1_dot*t44 - L2*t39 + t32 + t34 + t42 + t43)/Itz
+    out[6] = t0*(-t16*y_w11 + t2 - t21*y_w11_dot - t22*y_w11 - t24*y_w11_dot - t28 - t29 + t4 - t7*(-V*psi_w11 + y_w11_dot) - t9*(psi_w11_dot - t8))
+    out[7] = t30*(4.0*Cpy*L1*L2*psi_w11_dot + 2.0*Cpy*L1*y_w11_dot + a*lam*psi_w11*t15 + 2.0*f12*t5*y_w11_dot - psi_w11*t33 - psi_w11_dot*t32 - t26*t40 + t35 - t37 - t38 - t39 - t42 - t44 - t46*y_w11_dot - t47*y_w11 - t48)
+    out[8] = t0*(-t16*y_w12 - t2 - t21*y_w12_dot - t22*y_w12 - t24*y_w12_dot - t29 - t4 - t53 - t7*(-V*psi_w12 + y_w12_dot) - t9*(psi_w12_dot - t8))
+    out[9] = t30*(4.0*Cpy*L1*L2*psi_w12_dot - L1*t49 + a*lam*psi_w12*t15 + 2.0*f12*t5*y_w12_dot - psi_w12*t33 - psi_w12_dot*t32 - t35 + t38 - t40*t51 - t46*y_w12_dot - t47*y_w12 - t48 + t54 - t55 - t56 - t57)
+    out[10] = (-2.0*Csy*y_t1_dot - 2.0*Ksy*y_t1 + g*mt*(-phise + t14) + t28 + t53 - t58*y_t1_dot - t59*y_t1)/mt
+    out[11] = (-Cpx*psi_t1_dot*t60 - 2.0*Csx*(b3*b3)*psi_t1_dot - Kpx*psi_t1*t60 + 2.0*Kpy*L1*y_w11 - 2.0*Ksx*(b2*b2)*psi_t1 - L1*t27 - L1*t50 - L2*t52 - psi_t1*t40*t59 - psi_t1_dot*t41*t58 + t37 + t39 + t42 + t44 - t54 + t55 + t56 + t57)/Itz
 
 
 @njit(cache=True)
@@ -335,34 +349,41 @@ def jacobian(x, p, out):
     t15 = t14*t9
     t16 = lam*t6
     t17 = t0*(-Cpz*t5 - r0*t15*t16 - t13 - t15)
-    t18 = 2.0*f12
-    t19 = t14*t18
-    t20 = -t0*t19
-    t21 = t0*t13
-    t22 = L2*t21
-    t23 = (1.0/Iwz)
-    t24 = (1.0/r0)
-    t25 = -2.0*a*f33*lam*t23*t24
-    t26 = Kpx*t4
-    t27 = t23*(a*lam*t7 - t18 - t26)
-    t28 = t23*t26
-    t29 = t23*(2.0*f12*t14 - t16*(Iwy*V*t24 - r0*t19))
-    t30 = Cpx*t4
-    t31 = 2.0*t14
-    t32 = t23*(-f22*t31 - f33*t2*t31 - t30)
-    t33 = t23*t30
-    t34 = (1.0/mt)
-    t35 = t1*t34
-    t36 = 4.0*Kpy
-    t37 = t13*t34
-    t38 = 4.0*Cpy
-    t39 = (1.0/Itz)
-    t40 = L1*t1*t39
-    t41 = t26*t39
-    t42 = 4.0*t3
-    t43 = L2*t13*t39
-    t44 = t30*t39
-    # outputs (125 operations)
+    t18 = L1*t13
+    t19 = L2*t13
+    t20 = 2.0*f12
+    t21 = t14*t20
+    t22 = t0*t13
+    t23 = t0*t19
+    t24 = (1.0/Iwz)
+    t25 = (1.0/r0)
+    t26 = -2.0*a*f33*lam*t24*t25
+    t27 = Kpx*t4
+    t28 = t24*(a*lam*t7 - t20 - t27)
+    t29 = t24*t27
+    t30 = t16*(Iwy*V*t25 - r0*t21)
+    t31 = t18 - t19
+    t32 = t21 + t31
+    t33 = (L1*L1)
+    t34 = 2.0*t14
+    t35 = (L2*L2)
+    t36 = Cpx*t4 + t13*t35
+    t37 = t24*(4.0*Cpy*L1*L2 - f22*t34 - f33*t2*t34 - t13*t33 - t36)
+    t38 = -t31
+    t39 = -L1*t19 + t36
+    t40 = t24*t39
+    t41 = (1.0/mt)
+    t42 = t1*t41
+    t43 = 4.0*Kpy
+    t44 = t13*t41
+    t45 = 4.0*Cpy
+    t46 = (1.0/Itz)
+    t47 = L1*t1*t46
+    t48 = t27*t46
+    t49 = 4.0*t3
+    t50 = t19*t46
+    t51 = t39*t46
+    # outputs (146 operations)
     out[:, :] = 0.0
     out[0, 6] = 1.0
     out[1, 7] = 1.0
@@ -375,45 +396,49 @@ def jacobian(x, p, out):
     out[6, 4] = t11
     out[6, 5] = t12
     out[6, 6] = t17
-    out[6, 7] = t20
-    out[6, 10] = t21
-    out[6, 11] = t22
-    out[7, 0] = t25
-    out[7, 1] = t27
-    out[7, 5] = t28
-    out[7, 6] = t29
-    out[7, 7] = t32
-    out[7, 11] = t33
+    out[6, 7] = t0*(t18 - t19 - t21)
+    out[6, 10] = t22
+    out[6, 11] = t23
+    out[7, 0] = t26
+    out[7, 1] = t28
+    out[7, 5] = t29
+    out[7, 6] = t24*(-t30 + t32)
+    out[7, 7] = t37
+    out[7, 10] = t24*t38
+    out[7, 11] = t40
     out[8, 2] = t8
     out[8, 3] = t10
     out[8, 4] = t11
     out[8, 5] = -t12
     out[8, 8] = t17
-    out[8, 9] = t20
-    out[8, 10] = t21
-    out[8, 11] = -t22
-    out[9, 2] = t25
-    out[9, 3] = t27
-    out[9, 5] = t28
-    out[9, 8] = t29
-    out[9, 9] = t32
-    out[9, 11] = t33
-    out[10, 0] = t35
-    out[10, 2] = t35
-    out[10, 4] = t34*(-2.0*Ksy - t36)
-    out[10, 6] = t37
-    out[10, 8] = t37
-    out[10, 10] = t34*(-2.0*Csy - t38)
-    out[11, 0] = t40
-    out[11, 1] = t41
-    out[11, 2] = -t40
-    out[11, 3] = t41
-    out[11, 5] = t39*(-Kpx*t42 - 2.0*Ksx*(b2*b2) - (L1*L1)*t36)
-    out[11, 6] = t43
-    out[11, 7] = t44
-    out[11, 8] = -t43
-    out[11, 9] = t44
-    out[11, 11] = t39*(-Cpx*t42 - 2.0*Csx*(b3*b3) - (L2*L2)*t38)
+    out[8, 9] = -t0*t32
+    out[8, 10] = t22
+    out[8, 11] = -t23
+    out[9, 2] = t26
+    out[9, 3] = t28
+    out[9, 5] = t29
+    out[9, 8] = t24*(t21 - t30 - t31)
+    out[9, 9] = t37
+    out[9, 10] = t24*t31
+    out[9, 11] = t40
+    out[10, 0] = t42
+    out[10, 2] = t42
+    out[10, 4] = t41*(-2.0*Ksy - t43)
+    out[10, 6] = t44
+    out[10, 7] = t38*t41
+    out[10, 8] = t44
+    out[10, 9] = t31*t41
+    out[10, 10] = t41*(-2.0*Csy - t45)
+    out[11, 0] = t47
+    out[11, 1] = t48
+    out[11, 2] = -t47
+    out[11, 3] = t48
+    out[11, 5] = t46*(-Kpx*t49 - 2.0*Ksx*(b2*b2) - t33*t43)
+    out[11, 6] = t50
+    out[11, 7] = t51
+    out[11, 8] = -t50
+    out[11, 9] = t51
+    out[11, 11] = t46*(-Cpx*t49 - 2.0*Csx*(b3*b3) - t35*t45)
 
 
 @njit(cache=True)

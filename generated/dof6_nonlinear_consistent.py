@@ -11,7 +11,7 @@ Calling convention (all arrays float64, C-contiguous):
 Where one wheel's Kalker forces both vanish, the derivative of their norm (19) is
 taken as zero (a subgradient), so the Jacobian is finite everywhere.
 
-Operation counts: residual 430, jacobian 758 (50 nonzero entries), beta 170.
+Operation counts: residual 482, jacobian 775 (54 nonzero entries), beta 170.
 
 State x (12):
     x[0] = y_w11
@@ -88,7 +88,7 @@ MODEL = "dof6_nonlinear_consistent"
 DOF = 6
 CREEP = "nonlinear"
 EQUATIONS = "consistent"
-SOURCE_HASH = "040dc41c3ab47db25e04e8caa986670d5de5a300e75407fd7b57cfb2c80248f4"
+SOURCE_HASH = "9c39ba7002f7cba7b7f5351ae62aaffb11f793be84c09fb9d4110a37aa7b3e0a"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",
@@ -161,11 +161,11 @@ N_PARAMS = 46
 JACOBIAN_PATTERN = (
     (0, 6), (1, 7), (2, 8), (3, 9), (4, 10), (5, 11), (6, 0), (6, 1),
     (6, 4), (6, 5), (6, 6), (6, 7), (6, 10), (6, 11), (7, 0), (7, 1),
-    (7, 5), (7, 6), (7, 7), (7, 11), (8, 2), (8, 3), (8, 4), (8, 5),
-    (8, 8), (8, 9), (8, 10), (8, 11), (9, 2), (9, 3), (9, 5), (9, 8),
-    (9, 9), (9, 11), (10, 0), (10, 2), (10, 4), (10, 6), (10, 8), (10, 10),
-    (11, 0), (11, 1), (11, 2), (11, 3), (11, 5), (11, 6), (11, 7), (11, 8),
-    (11, 9), (11, 11),
+    (7, 5), (7, 6), (7, 7), (7, 10), (7, 11), (8, 2), (8, 3), (8, 4),
+    (8, 5), (8, 8), (8, 9), (8, 10), (8, 11), (9, 2), (9, 3), (9, 5),
+    (9, 8), (9, 9), (9, 10), (9, 11), (10, 0), (10, 2), (10, 4), (10, 6),
+    (10, 7), (10, 8), (10, 9), (10, 10), (11, 0), (11, 1), (11, 2), (11, 3),
+    (11, 5), (11, 6), (11, 7), (11, 8), (11, 9), (11, 11),
 )
 
 
@@ -263,47 +263,61 @@ def residual(x, p, out):
     t24 = Kpz*t22
     t25 = lam*t5
     t26 = t25*y_w11_dot
-    t27 = t1*y_w11_dot + t3*y_w11
-    t28 = -2.0*Cpy*y_t1_dot - 2.0*Kpy*y_t1 + W*phise - kappa*mw*t8 - kappa*t6*t7*t8
-    t29 = (1.0/Iwz)
-    t30 = f22*t12
-    t31 = f33*t19
-    t32 = f22 + t31
-    t33 = Cpx*t21
-    t34 = psi_w11_dot*t33
-    t35 = Kpx*t21
-    t36 = psi_w11*t35
-    t37 = (1.0/r0)
-    t38 = Iwy*V*t37
-    t39 = a*f33*lam*t37
-    t40 = -2.0*Cpx*psi_t1_dot*t20 - 2.0*Kpx*psi_t1*t20
-    t41 = 2.0*alpha_12
-    t42 = t12*t41
-    t43 = f11*t42
-    t44 = f12*t41
-    t45 = t12*t44
-    t46 = t25*y_w12_dot
-    t47 = t1*y_w12_dot
-    t48 = t3*y_w12
-    t49 = t47 + t48
-    t50 = psi_w12_dot*t33
-    t51 = psi_w12*t35
-    t52 = 4.0*Cpy
-    t53 = 4.0*Kpy
-    t54 = 4.0*t20
-    # outputs (430 operations)
+    t27 = t1*y_w11_dot
+    t28 = psi_w11_dot*t1
+    t29 = L2*t28
+    t30 = -L1*t28 + t27 + t29 + t3*y_w11
+    t31 = -2.0*Cpy*y_t1_dot - 2.0*Kpy*y_t1 + W*phise - kappa*mw*t8 - kappa*t6*t7*t8
+    t32 = (1.0/Iwz)
+    t33 = f22*t12
+    t34 = f33*t19
+    t35 = t1*y_t1_dot
+    t36 = L2*t35
+    t37 = f22 + t34
+    t38 = Cpx*t21
+    t39 = psi_w11_dot*t38
+    t40 = L1*t35
+    t41 = L2*t27
+    t42 = (L1*L1)
+    t43 = (L2*L2)
+    t44 = t28*t43
+    t45 = Kpx*t21
+    t46 = psi_w11*t45
+    t47 = (1.0/r0)
+    t48 = Iwy*V*t47
+    t49 = a*f33*lam*t47
+    t50 = -2.0*Cpx*psi_t1_dot*t20 - 2.0*Cpy*psi_t1_dot*t43 - 2.0*Kpx*psi_t1*t20 + L1*t2
+    t51 = 2.0*alpha_12
+    t52 = t12*t51
+    t53 = f11*t52
+    t54 = f12*t51
+    t55 = t12*t54
+    t56 = t25*y_w12_dot
+    t57 = t1*y_w12_dot
+    t58 = t3*y_w12
+    t59 = psi_w12_dot*t1
+    t60 = L1*t59
+    t61 = -L2*t59 + t57 + t58 + t60
+    t62 = L2*t57
+    t63 = psi_w12_dot*t38
+    t64 = t43*t59
+    t65 = psi_w12*t45
+    t66 = 4.0*Cpy
+    t67 = 4.0*Kpy
+    t68 = 4.0*t20
+    # outputs (482 operations)
     out[0] = y_w11_dot
     out[1] = psi_w11_dot
     out[2] = y_w12_dot
     out[3] = psi_w12_dot
     out[4] = y_t1_dot
     out[5] = psi_t1_dot
-    out[6] = t0*(-r0*t15*t26 - t11*y_w11 - t15*(-V*psi_w11 + y_w11_dot) - t18*(psi_w11_dot - t16) + t2 - t23*y_w11_dot - t24*y_w11 - t27 - t28 + t4)
-    out[7] = t29*(a*lam*psi_w11*t10 + 2.0*alpha_11*f12*t12*y_w11_dot + 2.0*alpha_11*kappa*t32 - psi_w11*t17 - psi_w11_dot*(t13*t30 + t14*t31) - t13*t39*y_w11 - t26*(-r0*t18 + t38) - t34 - t36 - t40)
-    out[8] = t0*(-r0*t43*t46 - t11*y_w12 - t2 - t23*y_w12_dot - t24*y_w12 - t28 - t4 - t43*(-V*psi_w12 + y_w12_dot) - t45*(psi_w12_dot - t16) - t49)
-    out[9] = t29*(a*lam*psi_w12*t10 + 2.0*alpha_12*f12*t12*y_w12_dot + 2.0*alpha_12*kappa*t32 - psi_w12*t44 - psi_w12_dot*(t30*t41 + t31*t42) - t39*t41*y_w12 - t40 - t46*(-r0*t45 + t38) - t50 - t51)
-    out[10] = (-2.0*Csy*y_t1_dot - 2.0*Ksy*y_t1 + g*mt*(-phise + t9) + t27 + t49 - t52*y_t1_dot - t53*y_t1)/mt
-    out[11] = (-Cpx*psi_t1_dot*t54 + 2.0*Cpy*L2*y_w11_dot - 2.0*Csx*(b3*b3)*psi_t1_dot - Kpx*psi_t1*t54 + 2.0*Kpy*L1*y_w11 - 2.0*Ksx*(b2*b2)*psi_t1 - (L1*L1)*psi_t1*t53 - L1*t48 - (L2*L2)*psi_t1_dot*t52 - L2*t47 + t34 + t36 + t50 + t51)/Itz
+    out[6] = t0*(-r0*t15*t26 - t11*y_w11 - t15*(-V*psi_w11 + y_w11_dot) - t18*(psi_w11_dot - t16) + t2 - t23*y_w11_dot - t24*y_w11 - t30 - t31 + t4)
+    out[7] = t32*(4.0*Cpy*L1*L2*psi_w11_dot + 2.0*Cpy*L1*y_w11_dot + a*lam*psi_w11*t10 + 2.0*alpha_11*f12*t12*y_w11_dot + 2.0*alpha_11*kappa*t37 - psi_w11*t17 - psi_w11_dot*(t13*t33 + t14*t34) - t13*t49*y_w11 - t26*(-r0*t18 + t48) - t28*t42 + t36 - t39 - t40 - t41 - t44 - t46 - t50)
+    out[8] = t0*(-r0*t53*t56 - t11*y_w12 - t2 - t23*y_w12_dot - t24*y_w12 - t31 - t4 - t53*(-V*psi_w12 + y_w12_dot) - t55*(psi_w12_dot - t16) - t61)
+    out[9] = t32*(4.0*Cpy*L1*L2*psi_w12_dot - L1*t57 + a*lam*psi_w12*t10 + 2.0*alpha_12*f12*t12*y_w12_dot + 2.0*alpha_12*kappa*t37 - psi_w12*t54 - psi_w12_dot*(t33*t51 + t34*t52) - t36 + t40 - t42*t59 - t49*t51*y_w12 - t50 - t56*(-r0*t55 + t48) + t62 - t63 - t64 - t65)
+    out[10] = (-2.0*Csy*y_t1_dot - 2.0*Ksy*y_t1 + g*mt*(-phise + t9) + t30 + t61 - t66*y_t1_dot - t67*y_t1)/mt
+    out[11] = (-Cpx*psi_t1_dot*t68 - 2.0*Csx*(b3*b3)*psi_t1_dot - Kpx*psi_t1*t68 + 2.0*Kpy*L1*y_w11 - 2.0*Ksx*(b2*b2)*psi_t1 - L1*t29 - L1*t58 - L2*t60 - psi_t1*t42*t67 - psi_t1_dot*t43*t66 + t39 + t41 + t44 + t46 - t62 + t63 + t64 + t65)/Itz
 
 
 @njit(cache=True)
@@ -443,50 +457,61 @@ def jacobian(x, p, out):
     t15 = (lam*lam)*t14/t12
     t16 = (V*V)*kappa*phise*(W - g*mw)/g + W
     t17 = t0*(-Kpz*t15 - lam*t16*t6 - t11)
-    t18 = alpha_11*t0
-    t19 = 2.0*f11
+    t18 = 2.0*alpha_11
+    t19 = f11*t0
     t20 = t0*t11
     t21 = L1*t20
     t22 = alpha_11*t3
     t23 = 2.0*Cpy
     t24 = Cpz*t15 + t23
-    t25 = t0*t23
-    t26 = L2*t25
-    t27 = (1.0/Iwz)
-    t28 = (1.0/r0)
-    t29 = 2.0*a*f33*lam*t28
-    t30 = t27*t29
-    t31 = 2.0*f12
-    t32 = f33*t12
-    t33 = -2.0*kappa*(f22 + t32)
-    t34 = f22*t2
-    t35 = t2*t32
-    t36 = t34 + t35
-    t37 = 2.0*f12*lam*r0*t1*t6*y_w11_dot + 2.0*f12*t1*y_w11_dot - psi_w11*t31 - psi_w11_dot*t36 - t29*y_w11 - t33
-    t38 = Kpx*t14
-    t39 = -a*lam*t16 + t38
-    t40 = t27*t37
-    t41 = t27*t38
-    t42 = Iwy*V*t28
-    t43 = Cpx*t14
-    t44 = t27*t43
-    t45 = t0*(-t3*(-V*psi_w12 + y_w12_dot) - t5*(psi_w12_dot - t4) - t9*y_w12_dot)
-    t46 = alpha_12*t0
-    t47 = alpha_12*t3
-    t48 = 2.0*f12*lam*r0*t1*t6*y_w12_dot + 2.0*f12*t1*y_w12_dot - psi_w12*t31 - psi_w12_dot*t36 - t29*y_w12 - t33
-    t49 = t27*t48
-    t50 = (1.0/mt)
-    t51 = t11*t50
-    t52 = 4.0*Kpy
-    t53 = t23*t50
-    t54 = 4.0*Cpy
-    t55 = (1.0/Itz)
-    t56 = L1*t11*t55
-    t57 = t38*t55
-    t58 = 4.0*t13
-    t59 = L2*t23*t55
-    t60 = t43*t55
-    # outputs (758 operations)
+    t25 = L1*t23
+    t26 = L2*t23
+    t27 = alpha_11*t5
+    t28 = t0*t23
+    t29 = t0*t26
+    t30 = (1.0/Iwz)
+    t31 = (1.0/r0)
+    t32 = a*f33*lam*t31
+    t33 = t30*t32
+    t34 = 2.0*f12
+    t35 = 2.0*t32
+    t36 = f33*t12
+    t37 = -2.0*kappa*(f22 + t36)
+    t38 = f22*t2
+    t39 = t2*t36
+    t40 = t38 + t39
+    t41 = 2.0*f12*lam*r0*t1*t6*y_w11_dot + 2.0*f12*t1*y_w11_dot - psi_w11*t34 - psi_w11_dot*t40 - t35*y_w11 - t37
+    t42 = Kpx*t14
+    t43 = -a*lam*t16 + t42
+    t44 = t30*t41
+    t45 = t30*t42
+    t46 = Iwy*V*t31
+    t47 = t25 - t26
+    t48 = (L1*L1)
+    t49 = (L2*L2)
+    t50 = Cpx*t14 + t23*t49
+    t51 = -4.0*Cpy*L1*L2 + t23*t48 + t50
+    t52 = -t47
+    t53 = -L1*t26 + t50
+    t54 = t30*t53
+    t55 = t0*(-t3*(-V*psi_w12 + y_w12_dot) - t5*(psi_w12_dot - t4) - t9*y_w12_dot)
+    t56 = 2.0*alpha_12
+    t57 = alpha_12*t3
+    t58 = alpha_12*t5
+    t59 = 2.0*f12*lam*r0*t1*t6*y_w12_dot + 2.0*f12*t1*y_w12_dot - psi_w12*t34 - psi_w12_dot*t40 - t35*y_w12 - t37
+    t60 = t30*t59
+    t61 = (1.0/mt)
+    t62 = t11*t61
+    t63 = 4.0*Kpy
+    t64 = t23*t61
+    t65 = 4.0*Cpy
+    t66 = (1.0/Itz)
+    t67 = L1*t11*t66
+    t68 = t42*t66
+    t69 = 4.0*t13
+    t70 = t26*t66
+    t71 = t53*t66
+    # outputs (775 operations)
     out[:, :] = 0.0
     out[0, 6] = 1.0
     out[1, 7] = 1.0
@@ -499,45 +524,49 @@ def jacobian(x, p, out):
     out[6, 4] = t20
     out[6, 5] = t21
     out[6, 6] = d_alpha_11__y_w11_dot*t10 + t0*(-t22*t8 - t22 - t24)
-    out[6, 7] = d_alpha_11__psi_w11_dot*t10 - t18*t5
-    out[6, 10] = t25
-    out[6, 11] = t26
-    out[7, 0] = -alpha_11*t30 + d_alpha_11__y_w11*t27*t37
-    out[7, 1] = d_alpha_11__psi_w11*t40 + t27*(-alpha_11*t31 - t39)
-    out[7, 5] = t41
-    out[7, 6] = d_alpha_11__y_w11_dot*t40 + t27*(2.0*alpha_11*f12*t1 - t7*(-alpha_11*r0*t5 + t42))
-    out[7, 7] = d_alpha_11__psi_w11_dot*t40 + t27*(-alpha_11*t34 - alpha_11*t35 - t43)
-    out[7, 11] = t44
-    out[8, 2] = d_alpha_12__y_w12*t45 + t17
-    out[8, 3] = d_alpha_12__psi_w12*t45 + t19*t46
+    out[6, 7] = d_alpha_11__psi_w11_dot*t10 + t0*(t25 - t26 - t27)
+    out[6, 10] = t28
+    out[6, 11] = t29
+    out[7, 0] = d_alpha_11__y_w11*t30*t41 - t18*t33
+    out[7, 1] = d_alpha_11__psi_w11*t44 + t30*(-alpha_11*t34 - t43)
+    out[7, 5] = t45
+    out[7, 6] = d_alpha_11__y_w11_dot*t44 + t30*(t27 + t47 - t7*(-r0*t27 + t46))
+    out[7, 7] = d_alpha_11__psi_w11_dot*t44 + t30*(-alpha_11*t38 - alpha_11*t39 - t51)
+    out[7, 10] = t30*t52
+    out[7, 11] = t54
+    out[8, 2] = d_alpha_12__y_w12*t55 + t17
+    out[8, 3] = d_alpha_12__psi_w12*t55 + t19*t56
     out[8, 4] = t20
     out[8, 5] = -t21
-    out[8, 8] = d_alpha_12__y_w12_dot*t45 + t0*(-t24 - t47*t8 - t47)
-    out[8, 9] = d_alpha_12__psi_w12_dot*t45 - t46*t5
-    out[8, 10] = t25
-    out[8, 11] = -t26
-    out[9, 2] = -alpha_12*t30 + d_alpha_12__y_w12*t27*t48
-    out[9, 3] = d_alpha_12__psi_w12*t49 + t27*(-alpha_12*t31 - t39)
-    out[9, 5] = t41
-    out[9, 8] = d_alpha_12__y_w12_dot*t49 + t27*(2.0*alpha_12*f12*t1 - t7*(-alpha_12*r0*t5 + t42))
-    out[9, 9] = d_alpha_12__psi_w12_dot*t49 + t27*(-alpha_12*t34 - alpha_12*t35 - t43)
-    out[9, 11] = t44
-    out[10, 0] = t51
-    out[10, 2] = t51
-    out[10, 4] = t50*(-2.0*Ksy - t52)
-    out[10, 6] = t53
-    out[10, 8] = t53
-    out[10, 10] = t50*(-2.0*Csy - t54)
-    out[11, 0] = t56
-    out[11, 1] = t57
-    out[11, 2] = -t56
-    out[11, 3] = t57
-    out[11, 5] = t55*(-Kpx*t58 - 2.0*Ksx*(b2*b2) - (L1*L1)*t52)
-    out[11, 6] = t59
-    out[11, 7] = t60
-    out[11, 8] = -t59
-    out[11, 9] = t60
-    out[11, 11] = t55*(-Cpx*t58 - 2.0*Csx*(b3*b3) - (L2*L2)*t54)
+    out[8, 8] = d_alpha_12__y_w12_dot*t55 + t0*(-t24 - t57*t8 - t57)
+    out[8, 9] = d_alpha_12__psi_w12_dot*t55 + t0*(-t47 - t58)
+    out[8, 10] = t28
+    out[8, 11] = -t29
+    out[9, 2] = d_alpha_12__y_w12*t30*t59 - t33*t56
+    out[9, 3] = d_alpha_12__psi_w12*t60 + t30*(-alpha_12*t34 - t43)
+    out[9, 5] = t45
+    out[9, 8] = d_alpha_12__y_w12_dot*t60 + t30*(-t47 + t58 - t7*(-r0*t58 + t46))
+    out[9, 9] = d_alpha_12__psi_w12_dot*t60 + t30*(-alpha_12*t38 - alpha_12*t39 - t51)
+    out[9, 10] = t30*t47
+    out[9, 11] = t54
+    out[10, 0] = t62
+    out[10, 2] = t62
+    out[10, 4] = t61*(-2.0*Ksy - t63)
+    out[10, 6] = t64
+    out[10, 7] = t52*t61
+    out[10, 8] = t64
+    out[10, 9] = t47*t61
+    out[10, 10] = t61*(-2.0*Csy - t65)
+    out[11, 0] = t67
+    out[11, 1] = t68
+    out[11, 2] = -t67
+    out[11, 3] = t68
+    out[11, 5] = t66*(-Kpx*t69 - 2.0*Ksx*(b2*b2) - t48*t63)
+    out[11, 6] = t70
+    out[11, 7] = t71
+    out[11, 8] = -t70
+    out[11, 9] = t71
+    out[11, 11] = t66*(-Cpx*t69 - 2.0*Csx*(b3*b3) - t49*t65)
 
 
 @njit(cache=True)

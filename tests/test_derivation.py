@@ -110,7 +110,8 @@ def test_generated_is_up_to_date(tmp_path):
     generate(tmp_path, log=lambda *_: None)
     fresh = sorted(p.name for p in tmp_path.iterdir())
     committed = sorted(p.name for p in GENERATED_DIR.iterdir()
-                       if p.is_file() and p.suffix in (".py", ".json", ".tex"))
+                       if p.is_file() and p.suffix in (".py", ".json", ".tex")
+                       and not p.name.startswith("audit."))  # written by the audit
     assert fresh == committed, "generated/ has other files than the generator writes: " \
         "run `make generate`"
     stale = []
