@@ -152,3 +152,15 @@ def test_unwritable_output_folder(tmp_path, capsys):
 def test_parameter_errors_are_value_errors():
     with pytest.raises(ParameterError):
         Parameters({"Kpx": float("nan")})
+
+
+def test_consistent_equations_are_selectable(capsys):
+    code, out, _ = run(critical.main, ["--dof", "20", "--equations", "consistent", "--json"],
+                       capsys)
+    assert code == 0
+    d = json.loads(out)
+    assert d["equations"] == "consistent"
+    paper = railhunt.critical_speed(dof=20, creep="nonlinear")
+    assert abs(d["vcr_kmh"] - paper.vcr_kmh) > 1.0  # the corrected suspension matters
+    code, _, err = run(critical.main, ["--equations", "printed"], capsys)
+    assert code == 2 and "invalid choice" in err
