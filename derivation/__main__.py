@@ -42,43 +42,40 @@ def main(argv: list[str] | None = None) -> int:
         args = _parser().parse_args(argv)
     except SystemExit as exc:  # argparse has printed the message
         return int(exc.code or 0)
-    if args.command == "latex":
-        from derivation import latex
-        text = latex.document(args.dof, args.creep, args.equations) if args.document else \
-            latex.fragment(args.dof, args.creep, args.equations)
-        sys.stdout.write(text)
-        return 0
-    if args.command == "audit":
-        return _audit(args)
+    from railhunt.kernels import StaleKernelsError
+    try:
+        return {"latex": _latex, "generate": _generate, "audit": _audit}[args.command](args)
+    except (UnknownSymbolError, StaleKernelsError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+    except OSError as exc:
+        where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
+        print(f"error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
+    return 2
+
+
+def _latex(args) -> int:
+    from derivation import latex
+    text = latex.document(args.dof, args.creep, args.equations) if args.document else \
+        latex.fragment(args.dof, args.creep, args.equations)
+    sys.stdout.write(text)
+    return 0
+
+
+def _generate(args) -> int:
     from derivation.codegen import generate
     from railhunt.sourcehash import GENERATED_DIR
     out = args.out or GENERATED_DIR
     start = time.perf_counter()
-    try:
-        written = generate(out)
-    except UnknownSymbolError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"error: cannot write {out}: {exc.strerror or exc}", file=sys.stderr)
-        return 2
+    written = generate(out)
     print(f"wrote {len(written)} files to {out} in {time.perf_counter() - start:.1f} s")
     return 0
 
 
 def _audit(args) -> int:
     from derivation import audit
-    from railhunt.kernels import StaleKernelsError
     from railhunt.sourcehash import GENERATED_DIR
-    try:
-        findings = audit.run(speeds=not args.no_speeds)
-        paths = audit.write(findings, args.out or GENERATED_DIR)
-    except StaleKernelsError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"error: cannot write the audit: {exc.strerror or exc}", file=sys.stderr)
-        return 2
+    findings = audit.run(speeds=not args.no_speeds)
+    paths = audit.write(findings, args.out or GENERATED_DIR)
     print("\n".join(audit.summary(findings)))
     print(f"wrote {', '.join(str(p) for p in paths)}")
     return 0

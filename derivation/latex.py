@@ -108,25 +108,25 @@ def model_equations(dof: int, creep: str, equations: str = "paper") -> list[tupl
     return blocks
 
 
-def fragment(dof: int, creep: str, equations: str = "paper") -> str:
-    """All equations of the model as LaTeX display blocks, with section comments."""
+def _sectioned(dof: int, creep: str, equations: str, heading) -> list[str]:
+    """The model's blocks, each section introduced by ``heading(section)``."""
     out, section = [], None
     for sec, block in model_equations(dof, creep, equations):
         if sec != section:
-            out.append(f"% --- {sec} ---")
+            out.append(heading(sec))
             section = sec
         out.append(block)
-    return "\n\n".join(out) + "\n"
+    return out
+
+
+def fragment(dof: int, creep: str, equations: str = "paper") -> str:
+    """All equations of the model as LaTeX display blocks, with section comments."""
+    return "\n\n".join(_sectioned(dof, creep, equations, lambda s: f"% --- {s} ---")) + "\n"
 
 
 def document(dof: int = 21, creep: str = "nonlinear", equations: str = "paper") -> str:
     """A complete, compilable LaTeX document of the model's equations."""
-    body, section = [], None
-    for sec, block in model_equations(dof, creep, equations):
-        if sec != section:
-            body.append(f"\\section*{{{sec}}}")
-            section = sec
-        body.append(block)
+    body = _sectioned(dof, creep, equations, lambda s: f"\\section*{{{s}}}")
     title = f"railhunt: the {dof}-DOF model, {creep} creep, {equations} equations"
     return "\n".join([
         r"\documentclass[10pt]{article}",

@@ -120,7 +120,7 @@ MODEL = "dof21_nonlinear"
 DOF = 21
 CREEP = "nonlinear"
 EQUATIONS = "paper"
-SOURCE_HASH = "9c39ba7002f7cba7b7f5351ae62aaffb11f793be84c09fb9d4110a37aa7b3e0a"
+SOURCE_HASH = "418cdd09c631c619c9042cb0a68767a49ad43914709076238d38c3da8d15d2b0"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",

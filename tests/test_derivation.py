@@ -5,6 +5,8 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import filecmp
+import shutil
+import subprocess
 
 import numpy as np
 import pytest
@@ -123,3 +125,13 @@ def test_generated_is_up_to_date(tmp_path):
                 f"generated/{name}", f"regenerated/{name}", lineterm="", n=1)
             stale.append("\n".join(list(diff)[:40]))
     assert not stale, "generated/ is out of date: run `make generate`\n" + "\n".join(stale)
+
+
+@pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex is not installed")
+def test_latex_document_compiles(tmp_path):
+    tex = tmp_path / "equations21.tex"
+    tex.write_text((GENERATED_DIR / "equations21.tex").read_text())
+    run = subprocess.run(["pdflatex", "-interaction=nonstopmode", "-halt-on-error", tex.name],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout[-2000:]
+    assert (tmp_path / "equations21.pdf").stat().st_size > 10000

@@ -45,17 +45,23 @@ def test_clean_sweep_writes_results_spec_and_plot(clean):
     assert (clean / "vcr.png").stat().st_size > 1000
 
 
-def test_interrupted_sweep_resumes_to_the_same_file(clean, tmp_path, monkeypatch, capsys):
+def _interrupt_after(monkeypatch, n: int):
+    """Make the sweep's n+1-th point raise KeyboardInterrupt (as Ctrl-C would)."""
     real = sweep.compute_point
     calls = {"n": 0}
 
     def interrupted(*args):
         calls["n"] += 1
-        if calls["n"] > 5:
+        if calls["n"] > n:
             raise KeyboardInterrupt
         return real(*args)
 
     monkeypatch.setattr(sweep, "compute_point", interrupted)
+    return real
+
+
+def test_interrupted_sweep_resumes_to_the_same_file(clean, tmp_path, monkeypatch, capsys):
+    real = _interrupt_after(monkeypatch, 5)
     assert sweep.main(GRID + ["--out", str(tmp_path)]) == 130
     assert "--resume" in capsys.readouterr().err
     assert len(_rows(tmp_path / "results.partial.csv")) == 5
@@ -66,16 +72,7 @@ def test_interrupted_sweep_resumes_to_the_same_file(clean, tmp_path, monkeypatch
 
 
 def test_torn_last_line_is_recomputed(clean, tmp_path, monkeypatch):
-    real = sweep.compute_point
-    calls = {"n": 0}
-
-    def interrupted(*args):
-        calls["n"] += 1
-        if calls["n"] > 3:
-            raise KeyboardInterrupt
-        return real(*args)
-
-    monkeypatch.setattr(sweep, "compute_point", interrupted)
+    real = _interrupt_after(monkeypatch, 3)
     sweep.main(GRID + ["--out", str(tmp_path)])
     with open(tmp_path / "results.partial.csv", "a") as fh:
         fh.write("14,nonlinear,400000.0,20000.0,35")  # killed mid-row
