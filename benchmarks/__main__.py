@@ -50,7 +50,11 @@ def bench_generate(rep: Report) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         t = run_python(f"from pathlib import Path; from derivation.codegen import generate;"
                        f"generate(Path({tmp!r}), log=lambda *a: None)", {"PYTHONHASHSEED": "0"})
-        rep.add("generate_wall_s", t, "s", "all 8 modules, manifest and LaTeX (target <= 120)")
+        rep.add("generate_kernels_wall_s", t, "s", "16 modules, manifest and LaTeX")
+        a = run_python(f"import sys; from derivation.__main__ import main;"
+                       f"sys.exit(main(['audit', '--out', {tmp!r}]))", {"PYTHONHASHSEED": "0"})
+        rep.add("generate_audit_wall_s", a, "s", "the audit, with its critical speed table")
+        rep.add("generate_wall_s", t + a, "s", "all of make generate (target <= 120)")
     man = json.loads((REPO / "generated" / "manifest.json").read_text())
     for name, entry in sorted(man["modules"].items()):
         ops = entry["operations"]
@@ -59,7 +63,7 @@ def bench_generate(rep: Report) -> None:
 
 
 def bench_compile(rep: Report, quick: bool) -> None:
-    print("numba compile (empty cache) and load (warm cache), fresh processes")
+    print("numba compile (empty cache) and load (warm cache), fresh processes, paper modules")
     from railhunt.kernels import CREEPS, DOFS
     models = [(6, "linear")] if quick else [(d, c) for d in DOFS for c in CREEPS]
     base = run_python("import numba, numpy, railhunt.kernels")

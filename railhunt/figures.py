@@ -469,8 +469,8 @@ def plot_figure(path: Path, fig: Figure, points: dict, quick: bool) -> None:
         ax.set_title(f"{fig.name[:3].title()}. {fig.name[3:]} {panel}".strip(), fontsize=10)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    figure.suptitle(f"{fig.title}; x: first instability is a car-body mode; "
-                    "triangle: flange or saturation flag at Vcr", fontsize=9)
+    figure.suptitle(f"{fig.title}\nx: first instability is a car-body mode; "
+                    "triangle: flange or saturation flag at Vcr", fontsize=8)
     figure.tight_layout()
     save(figure, path)
 
