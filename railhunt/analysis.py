@@ -44,11 +44,13 @@ class Workspace:
     f: np.ndarray = field(init=False)
     J: np.ndarray = field(init=False)
     b: np.ndarray = field(init=False)
+    blocks: tuple = field(init=False)  # np.ix_ index pairs of the Jacobian's blocks
 
     def __post_init__(self):
         n = self.k.n_states
         self.f, self.J = np.empty(n), np.empty((n, n))
         self.b = np.empty(len(self.k.creep_names))
+        self.blocks = tuple(np.ix_(b, b) for b in self.k.blocks)
 
 
 @dataclass(frozen=True)
@@ -85,7 +87,7 @@ def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
         ws: workspace of the model.
         p: kernel parameter vector (speed last).
         x0: starting state (the previous speed's equilibrium), or None for zero.
-        max_iter: Newton iterations allowed; by default 40 from a cold start and 15
+        max_iter: Newton iterations allowed; by default 40 from a cold start and 10
             from a given start (continuation converges in a few, and a failure near a
             fold of the equilibrium branch should be found quickly).
 
@@ -95,7 +97,7 @@ def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
     k = ws.k
     n = k.n_coords
     if max_iter is None:
-        max_iter = 40 if x0 is None else 15
+        max_iter = 40 if x0 is None else 10
     g = p[k.param_names.index("g")]
     x = np.zeros(k.n_states) if x0 is None else np.array(x0, dtype=float)
     x[n:] = 0.0
@@ -213,13 +215,22 @@ def mode_label(share: dict[str, float]) -> str:
     return max(frac, key=frac.get)
 
 
-def max_real_part(ws: Workspace, eq: Equilibrium, p: np.ndarray) -> float:
-    """The largest real part of the eigenvalues at ``eq`` (no eigenvectors), from the
-    diagonal blocks of the Jacobian's block-triangular form."""
+def rightmost(ws: Workspace, eq: Equilibrium, p: np.ndarray) -> tuple[float, float]:
+    """The rightmost eigenvalue at ``eq`` as (real part, frequency in Hz), without
+    eigenvectors, from the diagonal blocks of the Jacobian's block-triangular form."""
     ws.k.jacobian(eq.x, p, ws.J)
-    if len(ws.k.blocks) <= 1:
-        return float(np.linalg.eigvals(ws.J).real.max())
-    return max(float(np.linalg.eigvals(ws.J[np.ix_(b, b)]).real.max()) for b in ws.k.blocks)
+    best = None
+    for b in ws.blocks:
+        lam = np.linalg.eigvals(ws.J[b])
+        i = int(np.argmax(lam.real))
+        if best is None or lam[i].real > best.real:
+            best = lam[i]
+    return float(best.real), float(abs(best.imag) / (2 * np.pi))
+
+
+def max_real_part(ws: Workspace, eq: Equilibrium, p: np.ndarray) -> float:
+    """The largest real part of the eigenvalues at ``eq``."""
+    return rightmost(ws, eq, p)[0]
 
 
 def stability(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None) -> Stability:

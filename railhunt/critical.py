@@ -14,7 +14,10 @@ Far from the axis the march takes ``H_MAX`` steps; near it, or where the margin
 changes fast (as it does where creep saturates), it slows down to ``H_MIN``. The
 step is also shortened where the secant predictor of the equilibrium misses by more
 than ``PREDICTOR_TOL`` (relative), which slows the march approaching a fold of the
-equilibrium branch, where the margin can change abruptly. The tests compare the
+equilibrium branch, where the margin can change abruptly; and a step longer than
+``H_SWITCH`` is taken again at that length when the rightmost eigenvalue's frequency
+jumps across it (another mode took over, so the margin may have dipped in between)
+and the margin at either end is within ``SWITCH_BAND`` of zero. The tests compare the
 search with a dense 1 km/h scan on the paper's cases.
 
 If the equilibrium branch followed from the lowest speed ends (a fold where creep
@@ -37,16 +40,19 @@ from scipy.optimize import brentq
 
 from railhunt import kernels
 from railhunt.analysis import (Equilibrium, EquilibriumError, Stability, Workspace,
-                               equilibrium, max_real_part, stability_at)
+                               equilibrium, rightmost, stability_at)
 from railhunt.params import KMH, Parameters
 
 SPEED_RANGE = (10.0, 700.0)
-H_MAX = 20.0   # km/h: largest step of the march
+H_MAX = 30.0   # km/h: largest step of the march
 H_MIN = 1.0    # km/h: smallest step (near a crossing, or where Newton needs help)
-XTOL = 0.004   # km/h: refinement tolerance of each crossing (reported to 0.01)
-PREDICTOR_TOL = 0.01  # relative miss of the secant predictor that keeps the step
+H_SWITCH = 5.0  # km/h: largest step across which the rightmost eigenvalue changes mode
+SWITCH_BAND = 1.5  # 1/s: ... where the margin at either end is within this of zero
+XTOL = 0.005   # km/h: each crossing is within this of the true one (to 0.01)
+PREDICTOR_TOL = 0.03  # relative miss of the secant predictor that keeps the step
 RATE_MEMORY = 3  # steps over which the rate of change of the margin is remembered
-LOSS_TOL = 0.01  # km/h: how finely the speed where the equilibrium is lost is located
+MAX_STEPS = 100_000  # a bound on the march's loop (each accepted step is >= H_MIN)
+LOSS_TOL = 0.02  # km/h: how finely the speed where the equilibrium is lost is located
 
 
 @dataclass(frozen=True)
@@ -84,7 +90,8 @@ class CriticalResult:
         frequency_hz, mode, mode_body: of the rightmost eigenvalue just above it.
         intervals: every interval of instability in the range.
         flags: validity flags at the critical speed's equilibrium.
-        first_flagged_kmh: the lowest analysed speed at which each flag was raised.
+        first_flagged_kmh: the lowest speed, among the equilibria solved, at which each
+            flag was raised.
         equilibrium_lost_kmh: the speed above which no equilibrium exists (or None).
         evaluations: equilibria with eigenvalues computed.
     """
@@ -170,6 +177,8 @@ class _Tracer:
     def __init__(self, ws: Workspace, params: Parameters):
         self.ws, self.params = ws, params
         self.known: list[tuple[float, Equilibrium]] = []
+        self.margins: dict[float, float] = {}  # Brent's method starts from known ends
+        self.first_flagged: dict[str, float] = {}  # lowest solved speed with each flag
         self.evaluations = 0
 
     def nearest(self, v: float) -> np.ndarray | None:
@@ -181,13 +190,24 @@ class _Tracer:
         p = self.params.vector(v * KMH)
         eq = equilibrium(self.ws, p, self.nearest(v) if x0 is None else x0)
         self.known.append((v, eq))
+        for flag in eq.flags:
+            if v < self.first_flagged.get(flag, math.inf):
+                self.first_flagged[flag] = v
         return eq
 
     def margin(self, v: float, eq: Equilibrium) -> float:
+        return self.rightmost(v, eq)[0]
+
+    def rightmost(self, v: float, eq: Equilibrium) -> tuple[float, float]:
+        """(largest real part, its frequency in Hz) at the equilibrium ``eq``."""
         self.evaluations += 1
-        return max_real_part(self.ws, eq, self.params.vector(v * KMH))
+        m, freq = rightmost(self.ws, eq, self.params.vector(v * KMH))
+        self.margins[v] = m
+        return m, freq
 
     def margin_at(self, v: float) -> float:
+        if v in self.margins:
+            return self.margins[v]
         return self.margin(v, self.solve(v))
 
     def stability(self, v: float) -> Stability:
@@ -200,6 +220,12 @@ def _next_step(m: float, rate: float) -> float:
     if rate <= 0.0:
         return H_MIN
     return float(np.clip(abs(m) / rate, H_MIN, H_MAX))
+
+
+def _mode_switched(f_old: float, f_new: float) -> bool:
+    """Whether the rightmost eigenvalue belongs to another mode than before: its
+    frequency jumped (by more than a quarter, and 0.2 Hz)."""
+    return abs(f_new - f_old) > max(0.2, 0.25 * max(f_old, f_new))
 
 
 def _continuation_step(h: float, x: np.ndarray, predicted: np.ndarray) -> float:
@@ -239,19 +265,16 @@ def search(dof: int, creep: str, params: Parameters,
     result = CriticalResult(dof, creep, params, (lo, hi), equations)
     crossings: list[tuple[float, bool]] = []  # (speed, becomes unstable)
 
-    def note_flags(v: float, eq: Equilibrium):
-        for f in eq.flags:
-            result.first_flagged_kmh.setdefault(f, v)
-
     v, eq = lo, tr.solve(lo)
-    m = tr.margin(lo, eq)
-    note_flags(v, eq)
+    m, freq = tr.rightmost(lo, eq)
     if m > 0:
         crossings.append((lo, True))
     h = H_MAX
     slopes: list[float] = []  # |dm/dV| of the recent steps, 1/s per km/h
     prev: tuple[float, np.ndarray] | None = None
-    while v < hi:
+    for _ in range(MAX_STEPS):
+        if v >= hi:
+            break
         vn = min(v + h, hi)
         x0 = eq.x
         if prev is not None:  # secant predictor along the equilibrium branch
@@ -270,8 +293,10 @@ def search(dof: int, creep: str, params: Parameters,
                     crossings.append((brentq(tr.margin_at, v, lost, xtol=XTOL, rtol=1e-12),
                                       m_lost > 0))
             break
-        mn = tr.margin(vn, eqn)
-        note_flags(vn, eqn)
+        mn, fn = tr.rightmost(vn, eqn)
+        if h > H_SWITCH and min(abs(m), abs(mn)) < SWITCH_BAND and _mode_switched(freq, fn):
+            h = H_SWITCH  # another mode took over: look in between, more finely
+            continue
         if (m > 0) != (mn > 0):
             root = brentq(tr.margin_at, v, vn, xtol=XTOL, rtol=1e-12, full_output=False)
             crossings.append((root, mn > 0))
@@ -279,9 +304,12 @@ def search(dof: int, creep: str, params: Parameters,
         h = min(_next_step(mn, 2.0 * max(slopes)),
                 _continuation_step(vn - v, eqn.x, x0) if prev is not None else H_MAX)
         prev = (v, eq.x)
-        v, m, eq = vn, mn, eqn
+        v, m, eq, freq = vn, mn, eqn, fn
+    else:  # cannot happen with steps of at least H_MIN; a guard against a silent hang
+        raise RuntimeError(f"the speed march did not finish in {MAX_STEPS} steps at {v} km/h")
 
     _collect(tr, result, crossings)
+    result.first_flagged_kmh = dict(sorted(tr.first_flagged.items(), key=lambda kv: kv[1]))
     result.evaluations = tr.evaluations
     return result
 

@@ -178,3 +178,38 @@ def test_critical_speed_is_refined_to_a_hundredth():
     below = stability(ws, Parameters().vector((r.vcr_kmh - 0.01) * KMH))
     above = stability(ws, Parameters().vector((r.vcr_kmh + 0.01) * KMH))
     assert below.max_real < 0 < above.max_real
+
+
+def _random_design(rng):
+    params = {"Kpx": float(rng.uniform(1e5, 3e6)), "Kpy": float(10 ** rng.uniform(4.7, 6.3)),
+              "Csx": float(10 ** rng.uniform(3, 5)), "Ksx": float(10 ** rng.uniform(3.7, 5.7)),
+              "Ksz": float(10 ** rng.uniform(4.7, 6.3)), "Csz": float(10 ** rng.uniform(3.7, 5.3))}
+    if rng.random() < 0.3:
+        params.update(R=float("inf"), phise=0.0)
+    return int(rng.choice([6, 14, 20])), str(rng.choice(["linear", "nonlinear"])), params
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_search_finds_every_crossing_on_random_designs(seed):
+    """Random suspension designs over the figures' ranges, against the dense scan."""
+    rng = np.random.default_rng(1000 + seed)
+    for _ in range(6):
+        dof, creep, params = _random_design(rng)
+        r = critical_speed(dof, creep, params)
+        found = sorted([iv.start_kmh for iv in r.intervals if not iv.from_range_start]
+                       + [iv.end_kmh for iv in r.intervals if iv.end_kmh is not None])
+        dense, last = _dense_crossings(dof, creep, params)
+        top = min(last, r.equilibrium_lost_kmh or np.inf) - 1.0
+        for b in dense:
+            assert b >= top or min([abs(a - b) for a in found] or [np.inf]) <= 0.51, \
+                (dof, creep, params, found, dense)
+
+
+def test_mode_switch_at_the_switch_step_does_not_hang():
+    """A design whose rightmost eigenvalue changes mode across a step of exactly
+    H_SWITCH (up to rounding): the march used to retry that step forever."""
+    params = {"Kpx": 413014.65168125636, "Kpy": 91061.55233810902, "Csx": 5251.6163984256045,
+              "Ksx": 244733.82946255562, "Ksz": 297946.45120806096, "Csz": 36527.93056571488,
+              "R": float("inf"), "phise": 0.0}
+    r = critical_speed(14, "nonlinear", params)
+    assert r.evaluations < 300
