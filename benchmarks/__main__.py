@@ -113,7 +113,7 @@ def bench_critical(rep: Report, alts, quick: bool) -> None:
     print("critical speed, 20-DOF nonlinear, 6250 m curve, Appendix values")
     from benchmarks.alternatives import baseline_critical_speed
     from railhunt import kernels
-    from railhunt.analysis import Workspace
+    from railhunt.analysis import Workspace, equilibrium
     from railhunt.critical import critical_speed
     from railhunt.params import Parameters
     params = Parameters()
@@ -144,12 +144,11 @@ def bench_critical(rep: Report, alts, quick: bool) -> None:
         rep.add("critical_ratio_baseline_over_railhunt", t_base / t_rh, "x", "target >= 100")
     assert base_v is not None and abs(base_v - r.vcr_kmh) <= 1.0, (base_v, r.vcr_kmh)
     ws = Workspace(kernels.load(20, "nonlinear"))
-    eq = r  # the floor: one eigenvalue computation of the 40 x 40 Jacobian
-    A = np.random.default_rng(1).standard_normal((40, 40))
-    ws.k.jacobian(np.zeros(40), params.vector(300 / 3.6), ws.J)
+    # the floor: one eigenvalue computation of the 40 x 40 Jacobian at the equilibrium
+    p_cr = params.vector(r.vcr_kmh / 3.6)
+    ws.k.jacobian(equilibrium(ws, p_cr).x, p_cr, ws.J)
     us = alternating_us({"eig": lambda: np.linalg.eigvals(ws.J)}, {"eig": 200},
                         repeats=reps)["eig"]
-    del eq, A
     rep.add("eigvals_40x40_us", us, "us", "the floor: one eigenvalue computation")
     rep.add("critical_railhunt_in_eigvals", t_rh * 1e6 / us, "eigvals",
             f"railhunt's search costs this many eigenvalue computations "

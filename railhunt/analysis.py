@@ -45,12 +45,19 @@ class Workspace:
     J: np.ndarray = field(init=False)
     b: np.ndarray = field(init=False)
     blocks: tuple = field(init=False)  # np.ix_ index pairs of the Jacobian's blocks
+    lateral: np.ndarray = field(init=False)  # indices of the wheelsets' y
+    g_index: int = field(init=False)
+    delta_index: int = field(init=False)
 
     def __post_init__(self):
         n = self.k.n_states
         self.f, self.J = np.empty(n), np.empty((n, n))
         self.b = np.empty(len(self.k.creep_names))
         self.blocks = tuple(np.ix_(b, b) for b in self.k.blocks)
+        self.lateral = np.array([i for i, name in enumerate(self.k.state_names[:self.k.n_coords])
+                                 if name.startswith("y_w")])
+        self.g_index = self.k.param_names.index("g")
+        self.delta_index = self.k.param_names.index("delta")
 
 
 @dataclass(frozen=True)
@@ -98,7 +105,7 @@ def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
     n = k.n_coords
     if max_iter is None:
         max_iter = 40 if x0 is None else 10
-    g = p[k.param_names.index("g")]
+    g = p[ws.g_index]
     x = np.zeros(k.n_states) if x0 is None else np.array(x0, dtype=float)
     x[n:] = 0.0
     k.residual(x, p, ws.f)
@@ -109,7 +116,7 @@ def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
             break
         if res <= RESIDUAL_TOL:
             k.beta(x, p, ws.b)
-            return _finish(k, x, p, res, it, ws.b.copy())
+            return _finish(ws, x, p, res, it, ws.b.copy())
         if it == max_iter:
             break
         k.jacobian(x, p, ws.J)
@@ -135,12 +142,10 @@ def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
                            f"Newton did not converge in {max_iter} iterations")
 
 
-def _finish(k: Kernels, x, p, res, it, beta) -> Equilibrium:
-    delta = p[k.param_names.index("delta")]
-    lateral = [i for i, n in enumerate(k.state_names[:k.n_coords]) if n.startswith("y_w")]
-    y_max = float(np.max(np.abs(x[lateral])))
+def _finish(ws: Workspace, x, p, res, it, beta) -> Equilibrium:
+    y_max = float(np.max(np.abs(x[ws.lateral])))
     flags = []
-    if y_max > delta:
+    if y_max > p[ws.delta_index]:
         flags.append(FLAG_FLANGE)
     if beta.size and beta.max() >= SATURATION_BETA:
         flags.append(FLAG_SATURATED)

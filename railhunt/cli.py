@@ -88,9 +88,7 @@ def run(body, ap: argparse.ArgumentParser, argv) -> int:
         return int(exc.code or 0)
     try:
         return int(body(args) or 0)
-    except (ParameterError, UsageError, kernels.StaleKernelsError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-    except EquilibriumError as exc:
+    except (ParameterError, UsageError, kernels.StaleKernelsError, EquilibriumError) as exc:
         print(f"error: {exc}", file=sys.stderr)
     except OSError as exc:
         where = f" {exc.filename}" if getattr(exc, "filename", None) else ""

@@ -202,7 +202,7 @@ def _same(a: Bound, b: Bound, tol=0.02):
     return False if (a.exact or b.exact) and (math.isinf(a.hi) or math.isinf(b.hi)) else None
 
 
-def _tally(results: list, xs, quantifier: str) -> tuple[str, str]:
+def _tally(results: list, xs, quantifier: str, where_false: bool = True) -> tuple[str, str]:
     decided = [(x, r) for x, r in zip(xs, results) if r is not None]
     n_true = sum(1 for _, r in decided if r)
     n = len(decided)
@@ -214,7 +214,7 @@ def _tally(results: list, xs, quantifier: str) -> tuple[str, str]:
         verdict = "agrees" if n_true == n else ("partly" if frac >= 0.5 else "disagrees")
     else:  # "most"
         verdict = "agrees" if frac >= 0.7 else ("partly" if frac >= 0.4 else "disagrees")
-    false_at = [f"{x:.3g}" for x, r in decided if not r][:6]
+    false_at = [f"{x:.3g}" for x, r in decided if not r][:6] if where_false else []
     text = f"holds at {n_true} of {n} decided points"
     if false_at:
         text += f" (not at {', '.join(false_at)}{', ...' if n - n_true > 6 else ''})"
@@ -413,9 +413,8 @@ def _across(data, pairs):
             xs, A = data.curve(fig, *a)
             _, B = data.curve(fig, *b)
             res += [_greater(p, q) for p, q in zip(A, B)]
-    verdict, text = _tally(res, list(range(len(res))), "most")
-    return verdict, text.split(" (not at")[0] + (text.split(")", 1)[1] if "(not at" in text
-                                                    else "") + f" (Figs. 5-9, {n_fig} figures)"
+    verdict, text = _tally(res, list(range(len(res))), "most", where_false=False)
+    return verdict, text + f" (Figs. 5-9, {n_fig} figures)"
 
 
 # --- output -------------------------------------------------------------------------

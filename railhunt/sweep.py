@@ -259,9 +259,8 @@ def _run(args) -> int:
     _check_writable(out)
     columns = _columns(axes)
     names = tuple(a.name for a in axes)
-    points = [Point(d, c, vals) for d, c, *vals in
+    points = [Point(d, c, tuple(vals)) for d, c, *vals in
               product(dofs, creeps, *[a.values for a in axes])]
-    points = [Point(p.dof, p.creep, tuple(p.values)) for p in points]
     done = _read_journal(partial, columns) if args.resume else {}
     if args.resume and not done and final.exists():
         with open(final, encoding="utf-8", newline="") as fh:
@@ -272,9 +271,7 @@ def _run(args) -> int:
                 stale.unlink()
     _atomic_write(spec_path, json.dumps(spec, indent=1) + "\n")
     todo = [p for p in points if p.key() not in done]
-    base = {k: v for k, v in params.overrides.items()}
-    for k in ("R", "phise"):
-        base.setdefault(k, params.values[k])
+    base = dict(params.overrides)  # compute_point applies the track again
 
     # the journal: rewritten from what survived, then appended row by row
     _atomic_write(partial, _csv_text(columns, [done[p.key()] for p in points
