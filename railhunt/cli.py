@@ -7,6 +7,7 @@ Every command has ``main(argv) -> int``. Bad input of any kind ends with one lin
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -90,6 +91,10 @@ def run(body, ap: argparse.ArgumentParser, argv) -> int:
         return int(body(args) or 0)
     except (ParameterError, UsageError, kernels.StaleKernelsError, EquilibriumError) as exc:
         print(f"error: {exc}", file=sys.stderr)
+    except BrokenPipeError:  # the reader went away (| head): stop quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
     except OSError as exc:
         where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
         print(f"error: cannot write or read{where}: {exc.strerror or exc}", file=sys.stderr)

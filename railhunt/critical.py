@@ -113,8 +113,10 @@ class CriticalResult:
 
     @property
     def status(self) -> str:
+        """``unstable``; ``unstable-below-range`` when already unstable at the lower end
+        of the range (Vcr is then at most ``vcr_kmh``); ``stable``; ``no-equilibrium``."""
         if self.vcr_kmh is not None:
-            return "unstable"
+            return "unstable-below-range" if self.intervals[0].from_range_start else "unstable"
         return "no-equilibrium" if self.equilibrium_lost_kmh is not None else "stable"
 
     def summary(self) -> str:
@@ -126,19 +128,22 @@ class CriticalResult:
                  f"R = {self.params.values['R']:g} m, phise = {self.params.values['phise']:g} rad:"]
         if self.vcr_kmh is None:
             lines.append(f"  no instability up to {top:.2f} km/h")
+        elif self.status == "unstable-below-range":
+            lines.append(f"  already unstable at {lo:g} km/h, the lower end of the range: the "
+                         "critical speed is below it")
         else:
             lines.append(f"  critical speed {self.vcr_kmh:.2f} km/h, {self.frequency_hz:.3f} Hz, "
                          f"{self.mode_body} mode ({', '.join(self.mode)})")
-            for iv in self.intervals:
-                if iv.end_kmh is not None:
-                    end = f"{iv.end_kmh:.2f} km/h"
-                elif self.equilibrium_lost_kmh is not None:
-                    end = "the loss of equilibrium"
-                else:
-                    end = "the end of the range"
-                lines.append(f"  unstable from {iv.start_kmh:.2f} km/h to {end}: {iv.mode_body}, "
-                             f"{iv.frequency_hz:.3f} Hz" + (f" [{', '.join(iv.flags)}]"
-                                                            if iv.flags else ""))
+        for iv in self.intervals:
+            if iv.end_kmh is not None:
+                end = f"{iv.end_kmh:.2f} km/h"
+            elif self.equilibrium_lost_kmh is not None:
+                end = "the loss of equilibrium"
+            else:
+                end = "the end of the range"
+            lines.append(f"  unstable from {iv.start_kmh:.2f} km/h to {end}: {iv.mode_body}, "
+                         f"{iv.frequency_hz:.3f} Hz" + (f" [{', '.join(iv.flags)}]"
+                                                        if iv.flags else ""))
         if self.equilibrium_lost_kmh is not None:
             lines.append(f"  the equilibrium branch followed from {lo:g} km/h ends at "
                          f"{self.equilibrium_lost_kmh:.2f} km/h (a fold: creep saturates at "

@@ -151,6 +151,8 @@ class Bound:
 def bound(r: dict) -> Bound:
     if r["status"] == "unstable":
         return Bound(r["vcr_kmh"], r["vcr_kmh"], r["mode_body"] == "car body")
+    if r["status"] == "unstable-below-range":  # Vcr is at most the range's lower end
+        return Bound(0.0, r["vcr_kmh"], r["mode_body"] == "car body")
     if r["status"] == "stable":
         return Bound(SPEED_RANGE[1], math.inf)
     if r["status"] == "no-equilibrium":

@@ -337,14 +337,16 @@ def table(rows: list[dict], axes: list[Axis], dofs, creeps) -> str:
         for d, c in combos:
             r = index[(d, c, *(repr(v) for v in vals))]
             if r["vcr_kmh"]:
-                cell = r["vcr_kmh"] + ("*" if r["mode_body"] == "car body" else "")
+                cell = ("<=" if r["status"] == "unstable-below-range" else "") + r["vcr_kmh"] \
+                    + ("*" if r["mode_body"] == "car body" else "")
             else:
                 cell = {"stable": "stable", "no-equilibrium": "stable/no-eq"}.get(
                     r["status"], r["status"])
             cells.append(f"{cell:>18}")
         lines.append("  ".join(cells))
-    lines.append("(* first instability is a car-body mode; stable: no instability in the "
-                 "speed range; no-eq: the equilibrium is lost before any instability)")
+    lines.append("(* first instability is a car-body mode; <=: already unstable at the lower "
+                 "end of the speed range; stable: no instability in the speed range; no-eq: "
+                 "the equilibrium is lost before any instability)")
     return "\n".join(lines)
 
 

@@ -213,3 +213,12 @@ def test_mode_switch_at_the_switch_step_does_not_hang():
               "R": float("inf"), "phise": 0.0}
     r = critical_speed(14, "nonlinear", params)
     assert r.evaluations < 300
+
+
+def test_unstable_at_the_lower_end_says_so():
+    """With almost no friction the creep saturates at once and the vehicle is unstable
+    from the lowest speed: the critical speed lies below the range."""
+    r = critical_speed(20, "nonlinear", {"mu": 0.001})
+    assert r.status == "unstable-below-range" and r.intervals[0].from_range_start
+    assert r.vcr_kmh == 10.0 and "the critical speed is below it" in r.summary()
+    assert critical_speed(20, "nonlinear").status == "unstable"

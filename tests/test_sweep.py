@@ -37,7 +37,8 @@ def test_clean_sweep_writes_results_spec_and_plot(clean):
     assert len(rows) == N_POINTS
     assert list(rows[0])[:4] == ["dof", "creep", "Kpx", "Csx"]
     assert {"vcr_kmh", "frequency_hz", "mode", "flags", "status"} <= set(rows[0])
-    assert all(r["status"] in ("unstable", "stable", "no-equilibrium") for r in rows)
+    assert all(r["status"] in ("unstable", "unstable-below-range", "stable", "no-equilibrium")
+               for r in rows)
     assert not (clean / "results.partial.csv").exists()
     spec = json.loads((clean / "sweep.json").read_text())
     assert spec["config"]["params"]["Kpy"] == 3.9e5 and len(spec["config"]["model_hash"]) == 64
