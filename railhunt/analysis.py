@@ -48,6 +48,7 @@ class Workspace:
     lateral: np.ndarray = field(init=False)  # indices of the wheelsets' y
     g_index: int = field(init=False)
     delta_index: int = field(init=False)
+    block_cache: dict = field(init=False)  # block -> (its bytes, rightmost eigenvalue)
 
     def __post_init__(self):
         n = self.k.n_states
@@ -58,6 +59,7 @@ class Workspace:
                                  if name.startswith("y_w")])
         self.g_index = self.k.param_names.index("g")
         self.delta_index = self.k.param_names.index("delta")
+        self.block_cache = {}
 
 
 @dataclass(frozen=True)
@@ -225,11 +227,16 @@ def rightmost(ws: Workspace, eq: Equilibrium, p: np.ndarray) -> tuple[float, flo
     eigenvectors, from the diagonal blocks of the Jacobian's block-triangular form."""
     ws.k.jacobian(eq.x, p, ws.J)
     best = None
-    for b in ws.blocks:
-        lam = np.linalg.eigvals(ws.J[b])
-        i = int(np.argmax(lam.real))
-        if best is None or lam[i].real > best.real:
-            best = lam[i]
+    for n, b in enumerate(ws.blocks):
+        block = ws.J[b]
+        key = block.tobytes()
+        top = ws.block_cache.get(n)
+        if top is None or top[0] != key:  # a block that does not change is solved once
+            lam = np.linalg.eigvals(block)
+            top = (key, lam[int(np.argmax(lam.real))])
+            ws.block_cache[n] = top
+        if best is None or top[1].real > best.real:
+            best = top[1]
     return float(best.real), float(abs(best.imag) / (2 * np.pi))
 
 
