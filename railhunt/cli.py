@@ -67,6 +67,26 @@ def add_model_args(ap: argparse.ArgumentParser, multiple: bool, default_dof=20,
                     help="speed range in km/h (default 10:700)")
 
 
+def check_writable(folder: Path, create: bool = True, label: str = "output folder") -> None:
+    """Fail early, before anything is computed, if ``folder`` cannot take output: create
+    it (or require it to exist) and write a probe file there.
+
+    Raises:
+        ParameterError: naming the folder and the reason.
+    """
+    folder = Path(folder) if str(folder) else Path(".")
+    if not create and not folder.is_dir():
+        raise ParameterError(f"{label}: folder {folder} does not exist or cannot be written")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / ".write-test.tmp"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise ParameterError(f"{label} {folder} cannot be written: "
+                             f"{exc.strerror or exc}") from None
+
+
 def parameters(args) -> Parameters:
     return build(args.track, args.params, args.set)
 

@@ -215,6 +215,10 @@ class _Tracer:
             return self.margins[v]
         return self.margin(v, self.solve(v))
 
+    def crossing(self, a: float, b: float) -> float:
+        """The speed in ``[a, b]`` where the margin changes sign (Brent's method)."""
+        return brentq(self.margin_at, a, b, xtol=XTOL, rtol=1e-12)
+
     def stability(self, v: float) -> Stability:
         eq = self.solve(v)
         return stability_at(self.ws, eq, self.params.vector(v * KMH))
@@ -243,17 +247,17 @@ def _continuation_step(h: float, x: np.ndarray, predicted: np.ndarray) -> float:
     return float(np.clip(h * math.sqrt(PREDICTOR_TOL / miss), H_MIN, H_MAX))
 
 
-def _loss_speed(tr: _Tracer, v_ok: float, eq_ok: Equilibrium, v_bad: float) -> float:
-    """Bisect between a speed with an equilibrium and one without."""
-    x = eq_ok.x
+def _loss_speed(tr: _Tracer, v_ok: float, eq_ok: Equilibrium, v_bad: float
+                ) -> tuple[float, Equilibrium]:
+    """Bisect between a speed with an equilibrium and one without; return the last
+    speed with one and its equilibrium."""
     while v_bad - v_ok > LOSS_TOL:
         mid = 0.5 * (v_ok + v_bad)
         try:
-            x = tr.solve(mid, x).x
-            v_ok = mid
+            eq_ok, v_ok = tr.solve(mid, eq_ok.x), mid
         except EquilibriumError:
             v_bad = mid
-    return v_ok
+    return v_ok, eq_ok
 
 
 def search(dof: int, creep: str, params: Parameters,
@@ -290,21 +294,19 @@ def search(dof: int, creep: str, params: Parameters,
             if h > H_MIN:
                 h = max(h / 4, H_MIN)
                 continue
-            lost = _loss_speed(tr, v, eq, vn)
+            lost, eq_lost = _loss_speed(tr, v, eq, vn)
             result.equilibrium_lost_kmh = lost
             if lost > v:  # the last stretch of the branch: check it for a crossing too
-                m_lost = tr.margin(lost, tr.solve(lost))
+                m_lost = tr.margin(lost, eq_lost)
                 if (m > 0) != (m_lost > 0):
-                    crossings.append((brentq(tr.margin_at, v, lost, xtol=XTOL, rtol=1e-12),
-                                      m_lost > 0))
+                    crossings.append((tr.crossing(v, lost), m_lost > 0))
             break
         mn, fn = tr.rightmost(vn, eqn)
         if h > H_SWITCH and min(abs(m), abs(mn)) < SWITCH_BAND and _mode_switched(freq, fn):
             h = H_SWITCH  # another mode took over: look in between, more finely
             continue
         if (m > 0) != (mn > 0):
-            root = brentq(tr.margin_at, v, vn, xtol=XTOL, rtol=1e-12, full_output=False)
-            crossings.append((root, mn > 0))
+            crossings.append((tr.crossing(v, vn), mn > 0))
         slopes = (slopes + [abs(mn - m) / (vn - v)])[-RATE_MEMORY:]
         h = min(_next_step(mn, 2.0 * max(slopes)),
                 _continuation_step(vn - v, eqn.x, x0) if prev is not None else H_MAX)
@@ -390,15 +392,11 @@ def scan(dof: int = 20, creep: str = "nonlinear", params=None, track: str = "cur
     speeds = np.arange(10.0, 701.0, 10.0) if speeds is None else speeds
     tr = _Tracer(Workspace(kernels.load(dof, creep, equations)), params)
     out: list[Stability | EquilibriumError] = []
-    x = None
-    for v in speeds:
+    for v in speeds:  # each solve starts from the nearest speed solved so far
         try:
-            eq = tr.solve(float(v), x)
+            out.append(tr.stability(float(v)))
         except EquilibriumError as exc:
             out.append(exc)
-            continue
-        x = eq.x
-        out.append(stability_at(tr.ws, eq, params.vector(float(v) * KMH)))
     return out
 
 

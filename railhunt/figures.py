@@ -649,8 +649,7 @@ def _run(args) -> int:
                              + ", ".join(ALL))
     if args.jobs < 1:
         raise ParameterError(f"--jobs must be at least 1, got {args.jobs}")
-    from railhunt.sweep import _check_writable
-    _check_writable(args.out)
+    cli.check_writable(args.out)
     start = time.perf_counter()
     figs = [FIGURES[n] for n in names if n != "fig4"]
     points = compute(figs, args.quick, args.jobs, args.equations)

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -46,12 +45,6 @@ def rows(dof: int, creep: str, params, speeds, equations: str = "paper") -> list
     return out
 
 
-def _check_plot_path(path: Path) -> None:
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir() or not os.access(parent, os.W_OK):
-        raise ParameterError(f"--plot {path}: folder {parent} does not exist or cannot be written")
-
-
 def _run(args) -> int:
     params = cli.parameters(args)
     lo, hi = cli.speed_range(args.speed_range)
@@ -59,7 +52,7 @@ def _run(args) -> int:
     if not np.isfinite(step) or step <= 0:
         raise ParameterError(f"--step must be a positive speed in km/h, got {args.step}")
     if args.plot:
-        _check_plot_path(args.plot)
+        cli.check_writable(args.plot.parent, create=False, label=f"--plot {args.plot}")
     speeds = np.arange(lo, hi + 1e-9 * step, step)
     models = [(d, c) for d in (args.dof or [6, 14, 20]) for c in (args.creep or ["nonlinear"])]
     results = {f"{d}-DOF {c}": rows(d, c, params, speeds, args.equations) for d, c in models}

@@ -210,17 +210,6 @@ def _read_journal(path: Path, columns: list[str]) -> dict[tuple, dict]:
     return done
 
 
-def _check_writable(out: Path) -> None:
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".write-test.tmp"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise ParameterError(f"output folder {out} cannot be written: "
-                             f"{exc.strerror or exc}") from None
-
-
 def _csv_text(columns, rows) -> str:
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
@@ -256,7 +245,7 @@ def _run(args) -> int:
         if old.get("config") != spec["config"]:
             raise ParameterError(f"--resume: the sweep in {out} was made with other settings; "
                                  "run the same command as before, or drop --resume")
-    _check_writable(out)
+    cli.check_writable(out)
     columns = _columns(axes)
     names = tuple(a.name for a in axes)
     points = [Point(d, c, tuple(vals)) for d, c, *vals in
