@@ -126,10 +126,12 @@ class Point:
         return (str(self.dof), self.creep) + tuple(repr(v) for v in self.values)
 
 
+RESULT_COLUMNS = ["vcr_kmh", "frequency_hz", "mode", "mode_body", "intervals", "flags",
+                  "equilibrium_lost_kmh", "status", "message"]
+
+
 def _columns(axes: list[Axis]) -> list[str]:
-    return (["dof", "creep"] + [a.name for a in axes] +
-            ["vcr_kmh", "frequency_hz", "mode", "mode_body", "intervals", "flags",
-             "equilibrium_lost_kmh", "status", "message"])
+    return ["dof", "creep"] + [a.name for a in axes] + RESULT_COLUMNS
 
 
 def _fmt(v) -> str:
@@ -200,14 +202,17 @@ def _read_journal(path: Path, columns: list[str]) -> dict[tuple, dict]:
     reader = csv.DictReader(io.StringIO("".join(lines)))
     if reader.fieldnames != columns:
         return done
-    n_axes = len(columns) - 11
+    names = columns[2:len(columns) - len(RESULT_COLUMNS)]  # the varied parameters
     for row in reader:
         if None in row.values() or len(row) != len(columns):
             continue
-        names = columns[2:2 + n_axes]
-        key = (row["dof"], row["creep"]) + tuple(row[n] for n in names)
-        done[key] = row
+        done[_row_key(row, names)] = row
     return done
+
+
+def _row_key(row: dict, names) -> tuple[str, ...]:
+    """The grid point of a results row, as :meth:`Point.key` spells it."""
+    return tuple(row[c] for c in ("dof", "creep", *names))
 
 
 def _csv_text(columns, rows) -> str:
@@ -253,7 +258,7 @@ def _run(args) -> int:
     done = _read_journal(partial, columns) if args.resume else {}
     if args.resume and not done and final.exists():
         with open(final, encoding="utf-8", newline="") as fh:
-            done = {tuple(r[c] for c in ["dof", "creep", *names]): r for r in csv.DictReader(fh)}
+            done = {_row_key(r, names): r for r in csv.DictReader(fh)}
     if not args.resume:
         for stale in (partial, final):
             if stale.exists():
@@ -277,7 +282,7 @@ def _run(args) -> int:
             writer.writerow(row)
             fh.flush()
             os.fsync(fh.fileno())
-            done[tuple(row[c] for c in ["dof", "creep", *names])] = row
+            done[_row_key(row, names)] = row
             if progress is not None:
                 progress.update(1)
 
