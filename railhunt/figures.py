@@ -235,10 +235,11 @@ def compare(data: Data, fig: str, a: tuple, b: tuple, quantifier: str, relation=
     return _tally([res[i] for i in keep], [xs[i] for i in keep], quantifier)
 
 
-def compare_all_pairs(data, fig, pairs, quantifier, relation="greater"):
+def compare_all_pairs(data, fig, pairs, quantifier, relation="greater", where=None):
+    """Each pair of curves compared by :func:`compare`; the verdicts combined."""
     parts, verdicts = [], []
     for a, b in pairs:
-        v, e = compare(data, fig, a, b, quantifier, relation)
+        v, e = compare(data, fig, a, b, quantifier, relation, where)
         verdicts.append(v)
         parts.append(f"{_name(a)} vs {_name(b)}: {e}")
     return _combine(verdicts), "; ".join(parts)
@@ -391,12 +392,8 @@ def claims(data: Data, figs: set[str]) -> list[Claim]:
 
 
 def _where(data, fig, pairs, where, quantifier, relation="greater"):
-    verdicts, parts = [], []
-    for a, b in pairs:
-        v, e = compare(data, fig, a, b, quantifier, relation, where)
-        verdicts.append(v)
-        parts.append(f"{_name(a)} vs {_name(b)}: {e}")
-    return _combine(verdicts), "; ".join(parts)
+    """:func:`compare_all_pairs` on the grid values where ``where(x)`` holds."""
+    return compare_all_pairs(data, fig, pairs, quantifier, relation, where)
 
 
 def _high(data, fig, *curves):
