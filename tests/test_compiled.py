@@ -1,0 +1,56 @@
+"""railhunt.compiled: an algorithm that takes generated kernels stays cached across runs."""
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+ALGORITHM = textwrap.dedent("""
+    import numpy as np
+    from numba import njit, types
+    from railhunt.compiled import F8V, JACOBIAN, RESIDUAL
+
+    @njit(types.float64(RESIDUAL, JACOBIAN, F8V, F8V), cache=True)
+    def newton(residual, jacobian, x, p):
+        g = np.empty(x.size)
+        J = np.empty((x.size, x.size))
+        for _ in range(30):
+            residual(x, p, g)
+            jacobian(x, p, J)
+            x -= np.linalg.solve(J, g)
+        residual(x, p, g)
+        return np.abs(g).max()
+""")
+
+RUN = textwrap.dedent("""
+    import numpy as np
+    import algo
+    from railhunt import kernels, params
+    k = kernels.load(6, "nonlinear")
+    p = np.ascontiguousarray(params.build("curved").vector(300 / 3.6), dtype=float)
+    print("residual", algo.newton(k.residual, k.jacobian, np.zeros(k.n_states), p))
+""")
+
+
+def _run(folder: Path, cache: Path) -> str:
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), NUMBA_DEBUG_CACHE="1",
+               PYTHONPATH=f"{folder}{os.pathsep}{ROOT}")
+    done = subprocess.run([sys.executable, "-c", RUN], env=env, capture_output=True,
+                          text=True, timeout=300, check=True)
+    return done.stdout
+
+
+def test_kernel_argument_compiles_once_per_machine(tmp_path):
+    (tmp_path / "algo.py").write_text(ALGORITHM)
+    cache = tmp_path / "cache"
+    first = _run(tmp_path, cache)
+    second = _run(tmp_path, cache)
+    residual = float(second.split("residual")[-1])
+    assert residual < 1e-8
+    assert "algo.newton" in first and "data saved" in first
+    newton_lines = [line for line in second.splitlines() if "algo.newton" in line]
+    assert newton_lines and any("data loaded" in line for line in newton_lines)
+    assert not any("data saved" in line for line in newton_lines), newton_lines
