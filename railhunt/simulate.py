@@ -1,0 +1,281 @@
+"""The command ``python -m railhunt.simulate``: the response in the time domain.
+
+The numerical work is :mod:`railhunt.timedomain` (and :mod:`railhunt.integrate`); this
+module parses the arguments, writes ``DIR/simulation.csv`` and ``DIR/simulation.json``
+(through temporary files, so nothing is half-written) and, with ``--plot``,
+``DIR/lateral.png``. A run that blows up writes what it had, marked as such in the
+JSON, and exits 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from railhunt import cli, integrate, kernels, timedomain
+from railhunt.params import ParameterError, to_float
+
+CSV_NAME, JSON_NAME, PLOT_NAME = "simulation.csv", "simulation.json", "lateral.png"
+DEFAULT_OUT = Path("results") / "simulate"
+EXIT_BLEW_UP = 1
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="python -m railhunt.simulate",
+        description="The response in the time domain from the equilibrium at the start "
+                    "speed plus a disturbance, at a constant speed or on a speed ramp: "
+                    f"DIR/{CSV_NAME} (time, speed, every state), DIR/{JSON_NAME} and, with "
+                    f"--plot, DIR/{PLOT_NAME}.")
+    cli.add_model_args(ap, multiple=False)
+    speed = ap.add_mutually_exclusive_group(required=True)
+    speed.add_argument("--speed", metavar="KMH", help="constant speed (km/h)")
+    speed.add_argument("--ramp", metavar="FROM:TO:RATE",
+                       help="speed from FROM to TO km/h at RATE km/h per second (RATE > 0; "
+                            "TO below FROM lowers the speed)")
+    ap.add_argument("--disturb", action="append", default=[], metavar="NAME=VALUE",
+                    help="add VALUE (SI: m, rad, m/s, rad/s) to state NAME of the "
+                         "equilibrium (repeatable), e.g. --disturb y_w11=0.003 "
+                         "--disturb y_w11_dot=0.05")
+    ap.add_argument("--duration", metavar="S",
+                    help="simulated time in seconds (required with --speed; with --ramp "
+                         "at most, and by default, the ramp's time)")
+    ap.add_argument("--dt", default=str(timedomain.DEFAULT_DT), metavar="S",
+                    help=f"output interval in seconds (default {timedomain.DEFAULT_DT:g})")
+    ap.add_argument("--rtol", default=str(timedomain.DEFAULT_RTOL),
+                    help=f"relative tolerance (default {timedomain.DEFAULT_RTOL:g})")
+    ap.add_argument("--atol", default=str(timedomain.DEFAULT_ATOL),
+                    help=f"absolute tolerance, SI units of each state (default "
+                         f"{timedomain.DEFAULT_ATOL:g})")
+    ap.add_argument("--out", default=str(DEFAULT_OUT), help=f"output folder (default {DEFAULT_OUT})")
+    ap.add_argument("--plot", action="store_true",
+                    help=f"write DIR/{PLOT_NAME}: the wheelsets' lateral displacements against "
+                         "time (and speed, for a ramp), the flange clearance drawn")
+    ap.add_argument("--json", action="store_true", help=f"print DIR/{JSON_NAME} on stdout")
+    return ap
+
+
+def parse_ramp(text: str) -> tuple[float, float, float]:
+    """``FROM:TO:RATE`` -> (from km/h, to km/h, signed rate km/h per s).
+
+    Raises:
+        ParameterError: not three numbers, a rate that is not positive, FROM = TO.
+    """
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise ParameterError(f"--ramp {text!r}: expected FROM:TO:RATE (km/h, km/h, km/h per s)")
+    lo, hi, rate = (to_float("--ramp", s) for s in parts)
+    if not (math.isfinite(rate) and rate > 0):
+        raise ParameterError(f"--ramp {text!r}: the rate must be positive (km/h per second), "
+                             f"got {rate:g}")
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise ParameterError(f"--ramp {text!r}: speeds must be finite")
+    if lo == hi:
+        raise ParameterError(f"--ramp {text!r}: FROM and TO are equal (use --speed)")
+    return lo, hi, math.copysign(rate, hi - lo)
+
+
+def parse_disturb(items: list[str]) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for text in items:
+        name, sep, value = text.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise ParameterError(f"--disturb {text!r}: expected NAME=VALUE")
+        out[name] = out.get(name, 0.0) + to_float(f"--disturb {name}", value)
+    return out
+
+
+def _positive(flag: str, text: str) -> float:
+    value = to_float(flag, text)
+    if not (math.isfinite(value) and value > 0):
+        raise ParameterError(f"{flag} must be a positive number, got {text}")
+    return value
+
+
+def csv_text(sim: timedomain.Simulation) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["time_s", "speed_kmh", *sim.k.state_names])
+    for t, v, row in zip(sim.t, sim.speed_kmh, sim.x):
+        w.writerow([repr(float(t)), repr(float(v)), *map(repr, map(float, row))])
+    return buf.getvalue()
+
+
+def record(sim: timedomain.Simulation, wall_s: float, files: list[str]) -> dict:
+    """The JSON sidecar: model, parameters, hashes, the run's set-up, solver statistics
+    and how it ended."""
+    k = sim.k
+    man = kernels.manifest()
+    entry = man["modules"].get(k.name, {})
+    contacts = sim.flange_contacts()
+    lat = sim.x[:, sim.lateral] if len(sim.t) else np.zeros((0, len(sim.lateral)))
+    return {
+        "model": {"dof": k.dof, "creep": k.creep, "equations": k.equations,
+                  "contact": getattr(k, "contact", "tread"), "module": k.name},
+        "kernel_hashes": {"source_hash": man.get("source_hash"),
+                          "module_sha256": entry.get("sha256")},
+        "parameters": sim.params.as_dict(),
+        "assumed": sim.params.assumed(),
+        "start": {"speed_kmh": sim.start_kmh, "rate_kmh_per_s": sim.rate_kmh_s,
+                  "duration_s": sim.duration,
+                  "equilibrium": dict(zip(k.state_names, map(float, sim.start.x))),
+                  "equilibrium_flags": list(sim.start.flags),
+                  "disturbance": sim.disturbance},
+        "solver": {"method": integrate.METHOD, "rtol": sim.rtol, "atol": sim.atol,
+                   **sim.run.stats, "wall_s": wall_s},
+        "ending": sim.ending(),
+        "flange_clearance_m": sim.delta,
+        "max_abs_lateral_m": {k.state_names[i]: float(np.abs(lat[:, j]).max(initial=0.0))
+                              for j, i in enumerate(sim.lateral)},
+        "first_flange_contact": contacts[0] if contacts else None,
+        "flange_contacts": len(contacts),
+        "samples": len(sim.t),
+        "columns": ["time_s", "speed_kmh", *k.state_names],
+        "files": files,
+    }
+
+
+def plot(path: Path, sim: timedomain.Simulation) -> None:
+    from railhunt import plotting
+    ramp = sim.rate_kmh_s != 0.0
+    fig, axes = plotting.subplots(2 if ramp else 1, 1, figsize=(8, 7 if ramp else 4.2),
+                                  squeeze=False)
+    names = [sim.k.state_names[i] for i in sim.lateral]
+    for ax, xs, label in ((axes[0, 0], sim.t, "time (s)"),
+                          *(((axes[1, 0], sim.speed_kmh, "speed (km/h)"),) if ramp else ())):
+        for j, i in enumerate(sim.lateral):
+            ax.plot(xs, sim.x[:, i] * 1e3, lw=0.8, label=names[j])
+        for s in (1, -1):
+            ax.axhline(s * sim.delta * 1e3, color="k", ls="--", lw=0.8,
+                       label=f"flange clearance +-{sim.delta * 1e3:.3g} mm" if s > 0 else None)
+        ax.set_xlabel(label)
+        ax.set_ylabel("lateral displacement (mm)")
+        if ramp and xs is sim.speed_kmh and sim.rate_kmh_s < 0:
+            ax.invert_xaxis()  # read in the ramp's direction
+    end = sim.ending()
+    k = sim.k
+    title = (f"{k.dof}-DOF {k.creep} creep, {getattr(k, 'contact', 'tread')} contact, "
+             + (f"{sim.start_kmh:g} km/h" if not ramp else
+                f"ramp from {sim.start_kmh:g} km/h at {sim.rate_kmh_s:g} km/h/s"))
+    if end["status"] != "finished":
+        title += f"\n{end['status']} at t = {end['t']:.4g} s"
+    axes[0, 0].set_title(title, fontsize=9)
+    plotting.legend_below(axes[-1, 0], ncol=3)
+    fig.tight_layout()
+    plotting.save(fig, path)
+
+
+def summary(sim: timedomain.Simulation, doc: dict) -> str:
+    k = sim.k
+    end = doc["ending"]
+    speed = (f"{sim.start_kmh:g} km/h" if sim.rate_kmh_s == 0 else
+             f"{sim.start_kmh:g} km/h at {sim.rate_kmh_s:+g} km/h/s")
+    lines = [f"{k.dof}-DOF, {k.creep} creep, {doc['model']['contact']} contact, {speed}, "
+             f"{sim.duration:g} s: {end['status']}"
+             + ("" if end["status"] == "finished" else
+                f" at t = {end['t']:.6g} s ({end['speed_kmh']:.4g} km/h): {end['reason']}")]
+    s = doc["solver"]
+    lines.append(f"  {s['steps']} steps ({s['rejected']} rejected, "
+                 f"{s['stability_limited_steps']} limited by stability), {s['evaluations']} "
+                 f"evaluations, {s['wall_s'] * 1e3:.1f} ms")
+    lat = doc["max_abs_lateral_m"]
+    top = max(lat, key=lat.get)
+    lines.append(f"  largest |lateral displacement|: {top} {lat[top] * 1e3:.4g} mm (flange "
+                 f"clearance {sim.delta * 1e3:.4g} mm)")
+    first = doc["first_flange_contact"]
+    if first:
+        lines.append(f"  flange clearance reached {doc['flange_contacts']} times, first by "
+                     f"{first['state']} at t = {first['t']:.6g} s"
+                     + (" (outside the tread-contact model)"
+                        if doc["model"]["contact"] == "tread" else ""))
+    return "\n".join(lines)
+
+
+def _atomic_pair(files: list[tuple[Path, str]]) -> None:
+    """Write every file to a temporary name first, then move them all in place."""
+    tmps = []
+    try:
+        for path, text in files:
+            tmp = path.with_name(path.name + ".tmp")
+            tmp.write_text(text, encoding="utf-8", newline="")
+            tmps.append((tmp, path))
+    except BaseException:
+        for tmp, _ in tmps:
+            tmp.unlink(missing_ok=True)
+        raise
+    for tmp, path in tmps:
+        os.replace(tmp, path)
+
+
+def _run(args) -> int:
+    params = cli.parameters(args)
+    lo, hi = cli.speed_range(args.speed_range)
+    if args.ramp is not None:
+        start, stop, rate = parse_ramp(args.ramp)
+        ramp_time = (stop - start) / rate
+        duration = ramp_time if args.duration is None else _positive("--duration", args.duration)
+        if duration > ramp_time * (1 + 1e-12):
+            raise ParameterError(f"--duration {args.duration} s is longer than the ramp "
+                                 f"({ramp_time:g} s from {start:g} to {stop:g} km/h)")
+        speeds = (start, start + rate * duration)
+    else:
+        start, rate = to_float("--speed", args.speed), 0.0
+        if args.duration is None:
+            raise ParameterError("--duration is required with --speed")
+        duration = _positive("--duration", args.duration)
+        speeds = (start, start)
+    for v in speeds:
+        if not (lo <= v <= hi):
+            raise ParameterError(f"speed {v:g} km/h is outside the speed range {lo:g}:{hi:g} "
+                                 "(--speed-range)")
+    dt = _positive("--dt", args.dt)
+    rtol = _positive("--rtol", args.rtol)
+    if rtol >= 1:
+        raise ParameterError(f"--rtol must be below 1, got {args.rtol}")
+    atol = _positive("--atol", args.atol)
+    disturb = parse_disturb(args.disturb)
+    k = kernels.load(args.dof, args.creep, args.equations)
+    timedomain.disturbance_vector(k, disturb)  # names checked before anything is written
+    out = cli.output_folder(args.out)
+    paths = [out / CSV_NAME, out / JSON_NAME] + ([out / PLOT_NAME] if args.plot else [])
+    existed = out.is_dir()
+    cli.check_writable(out)
+    try:
+        for path in paths:
+            if path.exists() and not path.is_file():
+                raise ParameterError(f"{path} exists and is not a file")
+        t0 = time.perf_counter()
+        sim = timedomain.simulate(k, params, start, duration, disturb, rate, dt, rtol, atol)
+        wall = time.perf_counter() - t0
+    except BaseException:
+        if not existed and not any(out.iterdir()):
+            out.rmdir()  # nothing was written: leave no empty folder behind
+        raise
+    doc = record(sim, wall, [str(p) for p in paths])
+    text = cli.json_text(doc, indent=1)
+    if args.plot:
+        plot(out / PLOT_NAME, sim)
+    _atomic_pair([(out / CSV_NAME, csv_text(sim)), (out / JSON_NAME, text + "\n")])
+    if args.json:
+        print(text)
+    else:
+        print(summary(sim, doc))
+        print("wrote " + ", ".join(doc["files"]))
+    return 0 if sim.finished else EXIT_BLEW_UP
+
+
+def main(argv: list[str] | None = None) -> int:
+    return cli.run(_run, _parser(), argv)
+
+
+if __name__ == "__main__":
+    import sys
+    sys.exit(main())
