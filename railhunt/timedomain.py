@@ -194,11 +194,23 @@ def simulate(k: Kernels, params: Parameters, speed_kmh: float, duration: float,
     base = start.x if x0 is None else np.asarray(x0, dtype=float)
     x_init = base + dx
     delta = float(p[ws.delta_index])
-    times = integrate.sample_times(0.0, duration, dt)
-    run = integrate.integrate(k.residual, x_init, p, (0.0, duration), times, rtol=rtol,
-                              atol=atol, rate=rate_kmh_s * KMH,
-                              surfaces=flange_surfaces(ws, p), limit_index=ws.lateral,
-                              limit=BLOWUP_CLEARANCES * delta, h0=h0)
+    run = advance(ws, params, x_init, speed_kmh, duration, rate_kmh_s, dt, rtol, atol, h0)
     return Simulation(k, params, run.t, speed_kmh + rate_kmh_s * run.t, run.x, run, start,
                       x_init, disturb, speed_kmh, rate_kmh_s, duration, rtol, atol,
                       ws.lateral, delta)
+
+
+def advance(ws: Workspace, params: Parameters, x: np.ndarray, speed_kmh: float,
+            duration: float, rate_kmh_s: float = 0.0, dt: float = DEFAULT_DT,
+            rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
+            h0: float = 0.0) -> integrate.Run:
+    """Integrate from the state ``x`` at ``speed_kmh`` (t = 0) for ``duration`` s, the
+    speed changing at ``rate_kmh_s``, sampled every ``dt``, with the flange surfaces and
+    the blow-up limit of the model."""
+    p = params.vector(speed_kmh * KMH)
+    delta = float(p[ws.delta_index])
+    times = integrate.sample_times(0.0, duration, dt)
+    return integrate.integrate(ws.k.residual, x, p, (0.0, duration), times, rtol=rtol,
+                               atol=atol, rate=rate_kmh_s * KMH,
+                               surfaces=flange_surfaces(ws, p), limit_index=ws.lateral,
+                               limit=BLOWUP_CLEARANCES * delta, h0=h0)
