@@ -477,7 +477,7 @@ def integrate(residual, x0, p, t_span, samples, rtol=1e-6, atol=1e-9, rate=0.0,
         raise ValueError("samples must be increasing and within t_span")
     if not t_end > t0:
         raise ValueError("t_span must increase")
-    atol_v = np.ascontiguousarray(np.broadcast_to(np.asarray(atol, dtype=np.float64), (n,)))
+    atol_v = np.array(np.broadcast_to(np.asarray(atol, dtype=np.float64), (n,)))  # writable
     surfaces = list(surfaces)
     s_index = np.array([int(i) for i, _ in surfaces], dtype=np.int64)
     s_level = np.array([float(c) for _, c in surfaces], dtype=np.float64)
