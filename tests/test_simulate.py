@@ -1,0 +1,159 @@
+"""The vehicle in the time domain: the linearised response against the eigenvalues,
+independence of the tolerance, the command's files and bad input, the ramp."""
+
+import json
+
+import numpy as np
+import pytest
+
+from railhunt import kernels, simulate as cmd
+from railhunt.analysis import Workspace
+from railhunt.params import KMH, ParameterError, Parameters
+from railhunt.ramp import die_out_speed
+from railhunt.timedomain import simulate, start_equilibrium
+
+VCR6 = 393.2563439  # 6-DOF nonlinear, Appendix curve: the Hopf point (README)
+
+
+def _peaks(t, y):
+    """Local maxima of y, refined on the parabola through three samples."""
+    j = np.flatnonzero((y[1:-1] > y[:-2]) & (y[1:-1] >= y[2:])) + 1
+    a, b, c = y[j - 1], y[j], y[j + 1]
+    off = 0.5 * (a - c) / (a - 2 * b + c)
+    return t[j] + off * (t[1] - t[0]), b - 0.25 * (a - c) * off
+
+
+@pytest.mark.parametrize("factor", [0.99, 1.01])
+def test_small_disturbance_decays_or_grows_as_the_eigenvalue_says(factor):
+    # a disturbance of 1 um along the rightmost mode, 1 % below and above Vcr: the
+    # growth rate and frequency from the peaks of y_w11 match the eigenvalue
+    # to 1e-3 (relative; growth rates are about 0.11 1/s) and 1e-5
+    k = kernels.load(6, "nonlinear")
+    ws, params, v = Workspace(k), Parameters(), factor * VCR6
+    eq = start_equilibrium(ws, params, v)
+    p = params.vector(v * KMH)
+    k.jacobian(eq.x, p, ws.J)
+    lam, vec = np.linalg.eig(ws.J)
+    i = int(np.argmax(lam.real))
+    q = (vec[:, i] / vec[0, i]).real * 1e-6
+    s = simulate(k, params, v, 8.0, dict(zip(k.state_names, q)), dt=0.001, rtol=1e-9,
+                 atol=1e-14, start=eq)
+    assert s.finished
+    tp, yp = _peaks(s.t, s.x[:, 0] - eq.x[0])
+    sigma = np.polyfit(tp, np.log(yp), 1)[0]
+    omega = 2 * np.pi / np.mean(np.diff(tp))
+    assert np.sign(sigma) == np.sign(factor - 1)
+    assert abs(sigma - lam[i].real) < 1e-3 * abs(lam[i].real)
+    assert abs(omega - lam[i].imag) < 1e-5 * lam[i].imag
+
+
+def test_result_independent_of_the_tolerance():
+    # hunting of the 6-DOF model at 420 km/h (through the clearance 35 times in 3 s):
+    # the default rtol 1e-6 gives the lateral displacements of rtol 1e-9 to 1e-7 m
+    k = kernels.load(6, "nonlinear")
+    params = Parameters()
+    a = simulate(k, params, 420.0, 3.0, {"y_w11": 8e-3})
+    b = simulate(k, params, 420.0, 3.0, {"y_w11": 8e-3}, rtol=1e-9, atol=1e-12)
+    lat = Workspace(k).lateral
+    assert a.finished and b.finished and a.run.stats["events"] > 10
+    assert np.abs(a.x[:, lat] - b.x[:, lat]).max() < 1e-7
+    assert np.abs(a.x[:, lat]).max() > 0.02  # a real oscillation was compared
+
+
+def _cli(argv, capsys):
+    code = cmd.main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+BAD = [
+    (["--speed", "300", "--duration", "0"], "--duration"),
+    (["--speed", "300", "--duration", "-1"], "--duration"),
+    (["--speed", "300", "--duration", "1", "--disturb", "y_w99=1e-3"], "y_w99"),
+    (["--speed", "300", "--duration", "1", "--disturb", "y_w11"], "NAME=VALUE"),
+    (["--ramp", "300:200:0"], "rate"),
+    (["--ramp", "300:200:-1"], "rate"),
+    (["--ramp", "300-200-1"], "FROM:TO:RATE"),
+    (["--ramp", "300:x:1"], "--ramp"),
+    (["--ramp", "300:200:1", "--duration", "101"], "longer than the ramp"),
+    (["--speed", "300"], "--duration"),
+    (["--duration", "1"], "--speed"),
+    (["--speed", "300", "--ramp", "300:200:1", "--duration", "1"], "not allowed"),
+    (["--speed", "800", "--duration", "1"], "speed range"),
+    (["--speed", "300", "--duration", "1", "--rtol", "2"], "--rtol"),
+]
+
+
+@pytest.mark.parametrize("argv, words", BAD)
+def test_bad_input_one_error_line_nothing_written(argv, words, tmp_path, capsys):
+    out = tmp_path / "o"
+    code, stdout, err = _cli(["--dof", "6", *argv, "--out", str(out)], capsys)
+    assert code == 2 and stdout == ""
+    assert err.startswith("error: ") and err.count("\n") == 1 and words in err
+    assert not out.exists()
+
+
+def test_command_writes_csv_and_json(tmp_path, capsys):
+    out = tmp_path / "o"
+    code, stdout, _ = _cli(["--dof", "6", "--speed", "300", "--duration", "2",
+                            "--disturb", "y_w11=1e-3", "--disturb", "psi_w11_dot=0.01",
+                            "--out", str(out), "--plot"], capsys)
+    assert code == 0 and "finished" in stdout
+    rows = (out / "simulation.csv").read_text().splitlines()
+    k = kernels.load(6, "nonlinear")
+    assert rows[0].split(",") == ["time_s", "speed_kmh", *k.state_names]
+    assert len(rows) == 1 + 401
+    first = np.array(rows[1].split(","), dtype=float)
+    doc = json.loads((out / "simulation.json").read_text())
+    eq = np.array([doc["start"]["equilibrium"][n] for n in k.state_names])
+    np.testing.assert_allclose(first[2:] - eq, np.eye(len(eq))[0] * 1e-3
+                               + np.eye(len(eq))[k.state_names.index("psi_w11_dot")] * 0.01,
+                               atol=1e-15)
+    assert doc["ending"] == {"status": "finished", "t": 2.0}
+    assert doc["model"]["dof"] == 6 and doc["solver"]["steps"] > 0
+    assert doc["kernel_hashes"]["module_sha256"]
+    assert (out / "lateral.png").stat().st_size > 0
+    assert not list(out.glob("*.tmp"))
+
+
+def test_blow_up_writes_what_it_had_marked(tmp_path, capsys):
+    # the 20-DOF tread model above Vcr from a 3 mm disturbance: the wheelsets pass ten
+    # clearances within 3 s
+    out = tmp_path / "o"
+    code, stdout, _ = _cli(["--dof", "20", "--speed", "380", "--duration", "5",
+                            "--disturb", "y_w11=3e-3", "--out", str(out)], capsys)
+    assert code == cmd.EXIT_BLEW_UP and "blew up" in stdout
+    doc = json.loads((out / "simulation.json").read_text())
+    end = doc["ending"]
+    assert end["status"] == "blew up" and 0 < end["t"] < 5
+    delta = doc["parameters"]["delta"]
+    lat = [n for n in end["state"] if n.startswith("y_w") and not n.endswith("_dot")]
+    assert max(abs(end["state"][n]) for n in lat) > 10 * delta
+    rows = (out / "simulation.csv").read_text().splitlines()[1:]
+    last = np.array(rows[-1].split(","), dtype=float)
+    assert last[0] <= end["t"] and np.all(np.isfinite(last))
+
+
+def test_ramp_finds_where_hunting_dies_out():
+    # 6-DOF nonlinear, tread contact (a stable large cycle from about 380 km/h to past
+    # 460 km/h): lowered at 1 and 0.5 km/h per s the hunting dies out below Vcr
+    # (subcritical), and later (at a higher speed) on the slower ramp
+    k = kernels.load(6, "nonlinear")
+    fast = die_out_speed(k, Parameters(), 430.0, 300.0, -1.0)
+    slow = die_out_speed(k, Parameters(), 430.0, 300.0, -0.5)
+    for r in (fast, slow):
+        assert r.status == "died out" and r.settled
+        assert 330.0 < r.die_out_kmh < VCR6
+        assert r.settled_amplitude_m > 10 * r.threshold_m
+        # the record: amplitudes above the threshold before the die-out speed
+        before = r.window_kmh > r.die_out_kmh + 2.0
+        assert np.all(r.amplitude_m[before] > r.threshold_m)
+    assert slow.die_out_kmh > fast.die_out_kmh
+
+
+def test_ramp_refuses_a_rising_ramp_and_reports_no_hunting():
+    k = kernels.load(6, "nonlinear")
+    with pytest.raises(ParameterError):
+        die_out_speed(k, Parameters(), 300.0, 400.0, 1.0)
+    r = die_out_speed(k, Parameters(), 320.0, 300.0, -1.0)
+    assert r.status == "not hunting" and r.die_out_kmh is None
