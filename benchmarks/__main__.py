@@ -27,6 +27,7 @@ from benchmarks.hopf import bench_hopf
 from benchmarks.sweep_interrupt import bench_sweep_interrupt
 from benchmarks.scan import bench_scan
 from benchmarks.modes import bench_modes
+from benchmarks.simulate import bench_simulate
 
 _LOAD = ("from railhunt import kernels; import numpy as np; k = kernels.load({dof}, '{creep}');"
          "n = k.n_states; x = np.zeros(n); p = np.ones(len(k.param_names)); "
@@ -230,6 +231,7 @@ def main(argv: list[str] | None = None) -> int:
     bench_modes(rep, args.quick)
     bench_distributed(rep, args.quick)
     bench_hopf(rep, args.quick)
+    bench_simulate(rep, args.quick)
     doc = {"quick": args.quick, "machine": machine(), "metrics": rep.metrics,
            "wall_s": time.perf_counter() - start,
            "command": "python -m benchmarks" + (" --quick" if args.quick else "")}
