@@ -157,3 +157,50 @@ def test_ramp_refuses_a_rising_ramp_and_reports_no_hunting():
         die_out_speed(k, Parameters(), 300.0, 400.0, 1.0)
     r = die_out_speed(k, Parameters(), 320.0, 300.0, -1.0)
     assert r.status == "not hunting" and r.die_out_kmh is None
+
+
+# --- a vehicle with a kink: the 6-DOF tread model plus the dead-band flange spring of
+# docs/model.md on each wheelset, as the flange kernels will have it (a test system:
+# the integrator takes any residual; the surfaces are the same y_wij = +-delta)
+
+from dataclasses import replace  # noqa: E402
+
+from numba import njit, types  # noqa: E402
+
+from generated import dof6_nonlinear  # noqa: E402
+from railhunt.compiled import F8V  # noqa: E402
+
+_K6 = kernels.load(6, "nonlinear")
+_KR, _DELTA, _MW = (_K6.param_names.index(n) for n in ("Kr", "delta", "mw"))
+
+
+@njit(types.void(F8V, F8V, F8V), cache=True)
+def flange6(x, p, out):
+    dof6_nonlinear.residual(x, p, out)
+    for i in (0, 2):  # y_w11, y_w12; their accelerations are out[6 + i]
+        if x[i] > p[_DELTA]:
+            out[6 + i] -= p[_KR] * (x[i] - p[_DELTA]) / p[_MW]
+        elif x[i] < -p[_DELTA]:
+            out[6 + i] -= p[_KR] * (x[i] + p[_DELTA]) / p[_MW]
+
+
+def test_flange_kink_on_the_vehicle_tolerance_independent():
+    k = replace(_K6, residual=flange6)
+    params = Parameters()
+    a = simulate(k, params, 420.0, 3.0, {"y_w11": 8e-3})
+    b = simulate(k, params, 420.0, 3.0, {"y_w11": 8e-3}, rtol=1e-9, atol=1e-12)
+    assert a.finished and b.finished
+    assert a.run.stats["events"] > 5 and a.run.stats["landings_not_converged"] == 0
+    # the same contacts, at the same times to 1e-6 s, and the same motion to 1e-7 m
+    ta, tb = a.run.events[:, 0], b.run.events[:, 0]
+    assert ta.size == tb.size and np.abs(ta - tb).max() < 1e-6
+    assert np.abs(a.x[:, [0, 2]] - b.x[:, [0, 2]]).max() < 1e-7
+    # the flange holds the wheelsets within 1.2 clearances (tread contact: beyond 2 in
+    # test_result_independent_of_the_tolerance)
+    assert np.abs(a.x[:, [0, 2]]).max() < 1.2 * a.delta
+
+
+def test_ramp_with_the_flange_kink():
+    k = replace(_K6, residual=flange6)
+    r = die_out_speed(k, Parameters(), 420.0, 300.0, -1.0)
+    assert r.status == "died out" and 340.0 < r.die_out_kmh < VCR6
