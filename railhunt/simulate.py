@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from railhunt import cli, integrate, kernels, timedomain
+from railhunt import cli, integrate, kernels, ramp, timedomain
 from railhunt.params import ParameterError, to_float
 
 CSV_NAME, JSON_NAME, PLOT_NAME = "simulation.csv", "simulation.json", "lateral.png"
@@ -139,8 +139,27 @@ def record(sim: timedomain.Simulation, wall_s: float, files: list[str]) -> dict:
         "flange_contacts": len(contacts),
         "samples": len(sim.t),
         "columns": ["time_s", "speed_kmh", *k.state_names],
+        "die_out": die_out(sim),
         "files": files,
     }
+
+
+def die_out(sim: timedomain.Simulation) -> dict | None:
+    """On a ramp that lowers the speed from hunting (the first window's amplitude at
+    least the threshold): where the leading wheelset's oscillation died out, by the
+    definition of :mod:`railhunt.ramp` (None on other runs)."""
+    if sim.rate_kmh_s >= 0 or not len(sim.t):
+        return None
+    lead = int(sim.lateral[0])
+    threshold = ramp.DEFAULT_FRACTION * sim.delta
+    centres, amps = ramp.window_amplitudes(sim.t, sim.x[:, lead], ramp.DEFAULT_WINDOW)
+    if not amps.size or amps[0] < threshold:
+        return None
+    t = ramp.crossing_below(centres, amps, threshold)
+    return {"state": sim.k.state_names[lead], "threshold_m": threshold,
+            "window_s": ramp.DEFAULT_WINDOW,
+            "speed_kmh": None if t is None else sim.start_kmh + sim.rate_kmh_s * t,
+            "t": t}
 
 
 def plot(path: Path, sim: timedomain.Simulation) -> None:
@@ -196,6 +215,12 @@ def summary(sim: timedomain.Simulation, doc: dict) -> str:
                      f"{first['state']} at t = {first['t']:.6g} s"
                      + (" (outside the tread-contact model)"
                         if doc["model"]["contact"] == "tread" else ""))
+    d = doc["die_out"]
+    if d is not None:
+        lines.append(f"  the amplitude of {d['state']} (over {d['window_s']:g} s windows) "
+                     + (f"fell below {d['threshold_m'] * 1e3:.3g} mm at {d['speed_kmh']:.4g} "
+                        f"km/h, t = {d['t']:.4g} s" if d["t"] is not None else
+                        f"stayed above {d['threshold_m'] * 1e3:.3g} mm to the end"))
     return "\n".join(lines)
 
 

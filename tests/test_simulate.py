@@ -116,6 +116,18 @@ def test_command_writes_csv_and_json(tmp_path, capsys):
     assert not list(out.glob("*.tmp"))
 
 
+def test_command_ramp_reports_where_the_amplitude_falls(tmp_path, capsys):
+    out = tmp_path / "o"
+    code, stdout, _ = _cli(["--dof", "6", "--ramp", "430:330:1", "--disturb", "y_w11=0.008",
+                            "--out", str(out), "--plot"], capsys)
+    assert code == 0 and "fell below" in stdout
+    doc = json.loads((out / "simulation.json").read_text())
+    assert doc["ending"]["status"] == "finished" and doc["start"]["rate_kmh_per_s"] == -1
+    assert 330 < doc["die_out"]["speed_kmh"] < VCR6
+    rows = (out / "simulation.csv").read_text().splitlines()
+    assert len(rows) == 1 + 20001 and rows[-1].split(",")[1] == "330.0"
+
+
 def test_blow_up_writes_what_it_had_marked(tmp_path, capsys):
     # the 20-DOF tread model above Vcr from a 3 mm disturbance: the wheelsets pass ten
     # clearances within 3 s
