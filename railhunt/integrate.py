@@ -310,11 +310,11 @@ def dopri5(residual, x, p, t0, t_end, rate, samples, out, atol, rtol, h_fixed, h
         if h < h_min:
             work[0] = h
             return NOT_FINITE if last_nonfinite else STEP_TOO_SMALL
+        h = min(h, h_max)
         last_step = False
         if t + h >= t_end or (t_end - (t + h)) < h_min:
             h = t_end - t
             last_step = True
-        h = min(h, h_max)
         _step(residual, x, t, h, pp, v0, rate, t0, K, xs, x_new)
         counts[C_EVALS] += 6
         if h_fixed > 0.0:

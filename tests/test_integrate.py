@@ -148,6 +148,13 @@ def test_no_step_across_the_kink_keeps_the_order():
     assert landed[-1] < 1e-3 * crossed[-1]
 
 
+def test_largest_step_is_kept():
+    p = np.array([2.0, 0.0])
+    r = I.integrate(oscillator, [1.0, 0.0], p, (0.0, 1.0), [1.0], h_max=0.01)
+    assert r.finished and r.stats["steps"] >= 100 and r.t_end == 1.0
+    assert abs(r.x[0, 0] - math.cos(2.0)) < 1e-8
+
+
 def test_speed_ramp_enters_the_last_parameter():
     # x' = p[-1] with p[-1] = V0 + rate t: x = V0 t + rate t^2 / 2, exactly
     r = I.integrate(speed, [0.0], np.array([3.0]), (0.0, 2.0), [0.0, 1.0, 2.0], rate=-0.5)
