@@ -118,7 +118,14 @@ def start_equilibrium(ws: Workspace, params: Parameters, speed_kmh: float) -> Eq
         pass
     x = None
     for v in np.append(np.arange(20.0, speed_kmh, 20.0), speed_kmh):
-        x = equilibrium(ws, params.vector(v * KMH), x).x
+        try:
+            x = equilibrium(ws, params.vector(v * KMH), x).x
+        except EquilibriumError as exc:
+            if v == speed_kmh:
+                raise
+            raise EquilibriumError(speed_kmh, exc.residual, exc.beta_max,
+                                   f"none from rest, and the branch continued from 20 km/h "
+                                   f"ends below {v:g} km/h ({exc.reason})") from None
     return equilibrium(ws, p, x)
 
 
