@@ -11,15 +11,16 @@ cannot be mistyped), Hairer's PI step-size controller (``beta = 0.04``) and his 
 step. Error norm: the root mean square over the states of ``err_i / (atol_i + rtol
 max(|x_i|, |x_i,new|))``; a step is accepted when it is at most 1.
 
-**Why explicit** (measured, the README has the table): the largest ``|lambda|`` of the
+**Why explicit** (measured, the README has the numbers): the largest ``|lambda|`` of the
 Jacobian of the 20-DOF nonlinear model is 1143 1/s (a real eigenvalue, the same at every
-speed from 50 to 400 km/h on curve and tangent); the flange spring ``Kr = 1.617e7 N/m``
-on a wheelset adds ``sqrt(Kr / mw) = 120 rad/s``, an oscillation that has to be resolved
-anyway. Dormand-Prince is stable to ``h |lambda| = 3.3`` on the negative real axis, so
-the step is at most 2.9 ms where accuracy alone would take 5 to 20 ms: a stiffness ratio
-of a few, which costs fewer than 4000 steps in 10 s, 0.5 us per evaluation of ``f``.
-A Rosenbrock step needs the Jacobian (40 x 40) and an LU decomposition every step; the
-explicit pair is cheaper here and its error estimate needs no linear algebra.
+speed from 50 to 400 km/h on curve and tangent; 1207 at 10 km/h); the flange spring
+``Kr = 1.617e7 N/m`` on every wheelset leaves it unchanged and adds oscillations of up
+to 123 rad/s, which have to be resolved anyway. Dormand-Prince is stable to
+``h |lambda| = 3.3`` on the negative real axis, so the step is at most 2.9 ms: about
+3500 steps in 10 s, 30-75 % of them limited by stability below Vcr at rtol 1e-6 and
+none when hunting on the flanges, at 0.4 us per evaluation of ``f``. A Rosenbrock step
+would lengthen only the stability-limited steps, for the Jacobian (40 x 40) and an LU
+decomposition every step.
 
 **Switching surfaces** ``x[i] = c`` (the flange contact boundaries ``y_wij = +-delta``)
 are where ``f`` has a kink. No step crosses one: after an accepted step the surfaces are
