@@ -287,6 +287,10 @@ class _Follower:
         e_V[-1] = side / W[-1]
         t = col.tangent(z, self.p, z, e_V)
         pt = self.point(z, 0)
+        if opt.limit is not None and pt.peak > opt.limit:
+            self.stop(STOP_LIMIT, opt.limit_reason + " (already at the Hopf point)",
+                      self.start.V)
+            return self.branch
         self.branch.points.append(pt)
         ds = DS_START
         lo, hi = opt.speed_range
@@ -449,10 +453,10 @@ def lowest_stable(branches: list[Branch]) -> LowestStable:
                 continue
             if p.special == FOLD:
                 at = FOLD
+            elif i == len(pts) - 1 and br.stop != STOP_HOPF:
+                at = "branch stop"
             elif i == 0:
                 at = "hopf"
-            elif i == len(pts) - 1 and br.stop not in (STOP_HOPF,):
-                at = "branch stop"
             else:
                 at = "point"
             V, amp = p.V, p.amplitude

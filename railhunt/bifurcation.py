@@ -1,0 +1,95 @@
+"""The command ``python -m railhunt.bifurcation``: the bifurcation diagram of a case and
+its nonlinear critical speed, beside the eigenvalue Vcr.
+
+The numerical work is :mod:`railhunt.diagram` (and :mod:`railhunt.cycles`,
+:mod:`railhunt.collocation` below it); this module parses, writes and prints.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from railhunt import cli, diagram, journal
+from railhunt.collocation import DEGREE, INTERVALS, Mesh
+from railhunt.params import ParameterError
+
+EQUILIBRIA, CYCLES, JSON_NAME, PLOT = ("equilibria.csv", "cycles.csv", "bifurcation.json",
+                                       "bifurcation.png")
+DEFAULT_OUT = Path("results") / "bifurcation"
+
+
+def _parser():
+    ap = cli.ArgumentParser(
+        prog="python -m railhunt.bifurcation",
+        description="The bifurcation diagram: the equilibrium branch and every limit-cycle "
+                    "branch born at a Hopf point of the speed range (orthogonal collocation, "
+                    "pseudo-arclength continuation, Floquet multipliers), its folds, and the "
+                    "nonlinear critical speed beside the eigenvalue Vcr. Writes "
+                    f"DIR/{EQUILIBRIA}, DIR/{CYCLES}, DIR/{JSON_NAME} (and DIR/{PLOT}).")
+    cli.add_model_args(ap, multiple=False)
+    ap.add_argument("--out", type=cli.output_folder, default=DEFAULT_OUT, metavar="DIR",
+                    help=f"output folder (default {DEFAULT_OUT})")
+    ap.add_argument("--plot", action="store_true", help=f"write DIR/{PLOT}")
+    ap.add_argument("--json", action="store_true", help=f"print DIR/{JSON_NAME} on stdout")
+    ap.add_argument("--intervals", type=int, default=INTERVALS, metavar="N",
+                    help=f"collocation mesh intervals (default {INTERVALS}, at least 2)")
+    ap.add_argument("--degree", type=int, default=DEGREE, metavar="M",
+                    help=f"collocation points per interval (default {DEGREE}, 1 to 7)")
+    return ap
+
+
+def _mesh(args) -> Mesh:
+    if args.intervals < 2:
+        raise ParameterError(f"--intervals must be at least 2, got {args.intervals}")
+    if not 1 <= args.degree <= 7:
+        raise ParameterError(f"--degree must be 1 to 7, got {args.degree}")
+    return Mesh.uniform(args.intervals, args.degree)
+
+
+def _run(args) -> int:
+    params = cli.parameters(args)
+    speed_range = cli.speed_range(args.speed_range)
+    mesh = _mesh(args)
+    paths = [args.out / name for name in (EQUILIBRIA, CYCLES, JSON_NAME)]
+    if args.plot:
+        paths.append(args.out / PLOT)
+    for path in paths:
+        if path.exists() and not path.is_file():
+            raise ParameterError(f"{path} exists and is not a file")
+    existed = args.out.is_dir()
+    cli.check_writable(args.out)
+    try:
+        with cli.folder_lock(args.out), cli.interruptible():
+            d = diagram.compute(args.dof, args.creep, params, speed_range, args.equations,
+                                mesh)
+            doc = d.as_dict()
+            doc["files"] = [str(p) for p in paths]
+            text = cli.json_text(doc, indent=1) + "\n"
+            journal.atomic_write(args.out / EQUILIBRIA,
+                                 journal.csv_text(diagram.EQUILIBRIA_COLUMNS, d.equilibrium_rows()))
+            journal.atomic_write(args.out / CYCLES,
+                                 journal.csv_text(diagram.CYCLES_COLUMNS, d.cycle_rows()))
+            if args.plot:
+                diagram.plot(d, args.out / PLOT)
+            journal.atomic_write(args.out / JSON_NAME, text)
+    except BaseException:
+        if not existed and args.out.is_dir() and not any(
+                p.name != cli.LOCK_FILE for p in args.out.iterdir()):
+            (args.out / cli.LOCK_FILE).unlink(missing_ok=True)
+            args.out.rmdir()  # nothing was written: leave no empty folder behind
+        raise
+    if args.json:
+        sys.stdout.write(text)
+    else:
+        print(d.summary())
+        print(f"  wrote {', '.join(str(p) for p in paths)}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return cli.run(_run, _parser(), argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
