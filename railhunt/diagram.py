@@ -326,9 +326,15 @@ def plot(d: Diagram, path) -> None:
     sp = np.array([e.speed_kmh for e in d.equilibria])
     y = np.array([e.y for e in d.equilibria]) * 1e3
     st = np.array([e.stable for e in d.equilibria])
+    inside = np.array(["flange" not in e.flags for e in d.equilibria])
     if len(sp):
-        ax.plot(sp, np.where(st, y, np.nan), "k-", lw=1.6, label="equilibrium, stable")
-        ax.plot(sp, np.where(~st, y, np.nan), "k--", lw=1.2, label="equilibrium, unstable")
+        ax.plot(sp, np.where(st & inside, y, np.nan), "k-", lw=1.6, label="equilibrium, stable")
+        ax.plot(sp, np.where(~st & inside, y, np.nan), "k--", lw=1.2,
+                label="equilibrium, unstable")
+        if d.contact == "tread" and not inside.all():
+            ax.plot(sp, np.where(~inside, y, np.nan), "-", color="0.7", lw=1.2,
+                    label="equilibrium beyond the flange clearance (outside the model)")
+    extremes = [0.0]
     idx = d.k.state_names.index(LEADING)
     for bi, br in enumerate(d.branches):
         pts = [p for p in br.points if p.special in ("", cycles.FOLD)]
@@ -337,21 +343,24 @@ def plot(d: Diagram, path) -> None:
         V = np.array([p.V / KMH for p in pts])
         ext = np.array([(p.orbit.sample()[:, idx].max(), p.orbit.sample()[:, idx].min())
                         for p in pts]) * 1e3
+        extremes.append(float(np.max(np.abs(ext))))
         stab = np.array([p.stable for p in pts])
         color = f"C{bi % 10}"
         for col in (0, 1):
             ax.plot(V, ext[:, col], "-", color=color, lw=0.8)
-            ax.plot(V[stab], ext[stab, col], "o", color=color, ms=3.5,
-                    label=f"cycles of branch {bi + 1}, stable" if col == 0 else None)
-            ax.plot(V[~stab], ext[~stab, col], "o", mfc="none", color=color, ms=3.5,
-                    label=f"cycles of branch {bi + 1}, unstable" if col == 0 else None)
+            for mask, word, mfc in ((stab, "stable", color), (~stab, "unstable", "none")):
+                if mask.any():
+                    ax.plot(V[mask], ext[mask, col], "o", color=color, mfc=mfc, ms=3.5,
+                            label=f"cycles of branch {bi + 1}, {word}" if col == 0 else None)
         for p in br.of_kind(cycles.FOLD):
             e = p.orbit.sample()[:, idx] * 1e3
             ax.plot([p.V / KMH] * 2, [e.max(), e.min()], "r*", ms=9,
                     label="fold" if bi == 0 else None)
-    for c in d.hopf:
+    for i, c in enumerate(d.hopf):
         yh = float(c.point.x[idx]) * 1e3
-        ax.plot(c.speed_kmh, yh, "s", color="m", ms=6, label=f"Hopf {c.speed_kmh:.1f} km/h")
+        ax.plot(c.speed_kmh, yh, "s", color="m", ms=6, label="Hopf point" if i == 0 else None)
+    ax.set_ylim(-1.15 * max(3e3 * d.delta, max(extremes)), 1.15 * max(3e3 * d.delta, max(extremes)))
+    ax.set_xlim(*d.speed_range)
     for sgn in (1, -1):
         ax.axhline(sgn * d.delta * 1e3, color="0.5", lw=1, ls=":",
                    label="flange clearance" if sgn > 0 else None)

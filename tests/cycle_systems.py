@@ -1,0 +1,99 @@
+"""Compiled test systems for the limit-cycle tests, with the kernel signatures of
+railhunt.compiled (residual(x, p, out), jacobian(x, p, out)), the parameter last.
+
+- The Bautin normal form ``r' = r (mu + r^2 - r^4)``, ``theta' = 1`` in Cartesian form,
+  with four stable linear states beside it, in coordinates ``X = Q z`` (``Q`` a seeded
+  random orthogonal matrix, so <q, q> = 1 and l1 keep their planar values): a Hopf
+  point at ``mu = 0`` with ``l1 = 2`` (subcritical), cycles at
+  ``r^2 = (1 +- sqrt(1 + 4 mu)) / 2``, their fold at ``mu = -1/4``, ``r = 1/sqrt(2)``,
+  period ``2 pi``, non-trivial radial multiplier ``exp(2 r^2 (1 - 2 r^2) 2 pi)``.
+- A linear oscillator ``x'' + x = 0`` beside damped states ``w' = -d w``, mixed by a
+  seeded random invertible matrix: every orbit of the oscillator has period ``2 pi``,
+  multipliers 1 (twice) and ``exp(-2 pi d)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, types
+
+from railhunt.compiled import F8M, F8V
+
+N = 6
+_rng = np.random.default_rng(11)
+Q = np.linalg.qr(_rng.normal(size=(N, N)))[0]
+QT = Q.T.copy()
+DAMPING = np.array([0.0, 0.0, 0.7, 1.3, 2.1, 3.4])
+MIX = np.eye(N) + 0.3 * _rng.normal(size=(N, N))
+MIX_INV = np.linalg.inv(MIX)
+
+
+@njit(types.void(F8V, F8V, F8V), cache=True)
+def bautin_residual(X, p, out):
+    z = QT @ X
+    r2 = z[0] ** 2 + z[1] ** 2
+    g = p[-1] + r2 - r2 * r2
+    fz = -DAMPING * z
+    fz[0] = z[0] * g - z[1]
+    fz[1] = z[1] * g + z[0]
+    out[:] = Q @ fz
+
+
+@njit(types.void(F8V, F8V, F8M), cache=True)
+def bautin_jacobian(X, p, out):
+    z = QT @ X
+    r2 = z[0] ** 2 + z[1] ** 2
+    g = p[-1] + r2 - r2 * r2
+    dg = 2.0 * (1.0 - 2.0 * r2)  # d g / d r, divided by r
+    Jz = np.diag(-DAMPING)
+    Jz[0, 0] = g + dg * z[0] * z[0]
+    Jz[0, 1] = dg * z[0] * z[1] - 1.0
+    Jz[1, 0] = dg * z[1] * z[0] + 1.0
+    Jz[1, 1] = g + dg * z[1] * z[1]
+    out[:, :] = Q @ Jz @ QT
+
+
+class Bautin:
+    n_states = N
+    residual = bautin_residual
+    jacobian = bautin_jacobian
+    #: the Hopf point: x = 0 at mu = 0, omega = 1, q of <q, q> = 1, l1 = 2
+    q = Q @ (np.array([1.0, -1.0j, 0, 0, 0, 0]) / math.sqrt(2))
+    l1 = 2.0
+
+    @staticmethod
+    def radius(U: np.ndarray) -> np.ndarray:
+        """r at each node of an orbit (rows of U)."""
+        z = U @ Q  # (Q^T x) for each row
+        return np.hypot(z[:, 0], z[:, 1])
+
+
+_A = np.diag(-DAMPING)
+_A[0, 1], _A[1, 0] = -1.0, 1.0
+OSCILLATOR_A = MIX @ _A @ MIX_INV
+
+
+@njit(types.void(F8V, F8V, F8V), cache=True)
+def oscillator_residual(X, p, out):
+    out[:] = OSCILLATOR_A @ X
+
+
+@njit(types.void(F8V, F8V, F8M), cache=True)
+def oscillator_jacobian(X, p, out):
+    out[:, :] = OSCILLATOR_A
+
+
+class Oscillator:
+    n_states = N
+    residual = oscillator_residual
+    jacobian = oscillator_jacobian
+
+    @staticmethod
+    def orbit(s: np.ndarray, amplitude: float = 1.0) -> np.ndarray:
+        """The orbit x = cos t, y = sin t (scaled time s = t / 2 pi) in mixed coordinates."""
+        z = np.zeros((len(s), N))
+        z[:, 0] = amplitude * np.cos(2 * np.pi * s)
+        z[:, 1] = amplitude * np.sin(2 * np.pi * s)
+        return z @ MIX.T

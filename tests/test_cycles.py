@@ -1,0 +1,115 @@
+"""Limit cycles: collocation, Floquet multipliers and continuation on systems with a
+known answer (tests/cycle_systems.py), and a branch of the 6-DOF vehicle."""
+
+import math
+
+import numpy as np
+import pytest
+
+from cycle_systems import Bautin, Oscillator
+from railhunt import cycles
+from railhunt.collocation import Collocation, Mesh, Orbit, harmonic_guess
+
+START = cycles.HopfStart(0.0, 1.0, np.zeros(Bautin.n_states), Bautin.q, Bautin.l1)
+
+
+def _bautin_branch(mesh=None):
+    opt = cycles.Options((-1.0, 1.0), np.ones(Bautin.n_states), max_size=3.0,
+                         mesh=mesh or Mesh.uniform(16, 4))
+    return cycles.follow(Bautin, np.array([0.0]), START, opt)
+
+
+@pytest.fixture(scope="module")
+def bautin():
+    return _bautin_branch()
+
+
+def test_bautin_fold_of_cycles(bautin):
+    folds = bautin.of_kind(cycles.FOLD)
+    assert len(folds) == 1
+    fold = folds[0]
+    assert fold.V == pytest.approx(-0.25, abs=1e-8)
+    r = Bautin.radius(fold.orbit.U)
+    np.testing.assert_allclose(r, 1 / math.sqrt(2), atol=1e-6)
+    assert fold.T == pytest.approx(2 * math.pi, rel=1e-9)
+    # the branch starts towards mu < 0 (subcritical), turns at the fold, and leaves
+    # the range at mu = 1 on the stable outer cycles
+    assert bautin.points[0].V < 0 and bautin.stop == cycles.STOP_RANGE
+    low = cycles.lowest_stable([bautin])
+    assert low.at == cycles.FOLD and low.V == pytest.approx(-0.25, abs=1e-8)
+
+
+def test_bautin_stability_and_multipliers(bautin):
+    inner = outer = 0
+    for pt in bautin.points:
+        if pt.special:
+            continue
+        r2 = float(np.mean(Bautin.radius(pt.orbit.U) ** 2))
+        assert pt.stable == (r2 > 0.5)
+        inner += r2 < 0.5
+        outer += r2 > 0.5
+        radial = math.exp(2 * r2 * (1 - 2 * r2) * 2 * math.pi)
+        # the trivial multiplier is 1; the radial one is known; the rest exp(-2 pi d)
+        assert abs(pt.multipliers[0] - 1) < 1e-8
+        assert np.min(np.abs(pt.multipliers - radial)) < 1e-6 * max(1.0, radial)
+    assert inner >= 3 and outer >= 3
+
+
+def test_bautin_start_follows_l1():
+    """The first orbit sits where the normal form puts it: mu = -r^2 for small r."""
+    first = _bautin_branch().points[0]
+    r2 = float(np.mean(Bautin.radius(first.orbit.U) ** 2))
+    assert first.V == pytest.approx(-(r2 - r2 * r2), rel=1e-6)
+    assert first.V == pytest.approx(-r2, rel=0.01)
+
+
+def test_linear_oscillator_trivial_multiplier():
+    mesh = Mesh.uniform(12, 4)
+    col = Collocation(Oscillator, mesh, np.ones(Oscillator.n_states), 2 * math.pi, 1.0)
+    U = Oscillator.orbit(mesh.times, 0.3)
+    z = np.concatenate([U.ravel(), [2 * math.pi, 0.0]])
+    col.evaluate(z, np.array([0.0]))
+    assert np.max(np.abs(col.R)) < 1e-4  # an orbit, up to the interpolation error
+    mu = col.multipliers()
+    # the oscillator's two multipliers are 1 (the trivial one and its neighbour orbit)
+    assert np.sum(np.abs(mu - 1) < 1e-8) == 2
+    expected = np.exp(-2 * math.pi * np.array([0.7, 1.3, 2.1, 3.4]))
+    rest = np.sort(np.abs(mu[np.abs(mu - 1) >= 1e-8]))
+    np.testing.assert_allclose(rest, np.sort(expected), rtol=1e-3)  # h^(2m) error in d T
+
+
+def _fixed_speed_orbit(mesh: Mesh, mu: float):
+    """The Bautin cycle at ``mu`` on ``mesh`` (from the exact circle, perturbed)."""
+    r = math.sqrt((1 - math.sqrt(1 + 4 * mu)) / 2)
+    col = Collocation(Bautin, mesh, np.ones(Bautin.n_states), 2 * math.pi, 1.0)
+    U = harmonic_guess(np.zeros(Bautin.n_states), Bautin.q, 1.05 * r / math.sqrt(2), mesh)
+    z0 = np.concatenate([U.ravel(), [2 * math.pi * 1.01, mu]])
+
+    def closing(z):
+        row = np.zeros(len(z))
+        row[-1] = 1.0
+        return z[-1] - mu, row
+    z, _, _ = col.solve(z0, np.array([mu]), z0, closing)
+    return col.unpack(z, np.array([mu])), col, r
+
+
+def test_convergence_under_mesh_refinement():
+    """Gauss collocation of degree m: the period and the nodes converge as h^(2m)."""
+    errors_T, errors_r = [], []
+    for N in (3, 6, 12):
+        orbit, col, r = _fixed_speed_orbit(Mesh.uniform(N, 2), -0.16)
+        errors_T.append(abs(orbit.T - 2 * math.pi))
+        errors_r.append(np.max(np.abs(Bautin.radius(orbit.U) - r)))
+    for errors in (errors_T, errors_r):
+        assert errors[0] > 1e-6  # the coarse mesh does show an error
+        for a, b in zip(errors, errors[1:]):
+            assert a / b > 2 ** 3.5  # order 4 (2m), with a margin
+
+
+def test_orbit_sample_and_amplitude():
+    mesh = Mesh.uniform(8, 3)
+    U = Oscillator.orbit(mesh.times, 0.5)
+    orbit = Orbit(U, 2 * math.pi, np.array([0.0]), mesh)
+    exact = Oscillator.orbit(np.arange(8 * 8) / 64, 0.5)
+    np.testing.assert_allclose(orbit.sample(8), exact, atol=2e-3)
+    assert orbit.amplitude(0) == pytest.approx(0.5 * np.ptp(exact[:, 0]), rel=1e-2)
