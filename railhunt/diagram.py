@@ -172,7 +172,8 @@ class Diagram:
             "hashes": {"source_hash": man.get("source_hash"), "module_sha256": entry.get("sha256")},
             "speed_range_kmh": list(self.speed_range),
             "mesh": {"intervals": self.mesh.N, "degree": self.mesh.m},
-            "eigenvalue_vcr_kmh": self.eigenvalue_vcr_kmh,
+            "eigenvalue_vcr_kmh": None if self.eigenvalue_vcr_kmh is None
+            else round(self.eigenvalue_vcr_kmh, 6),
             "nonlinear_vcr_kmh": None if low.V is None else round(low.V / KMH, 6),
             "nonlinear_vcr_at": low.at or None,
             "nonlinear_vcr_note": self.nonlinear_note(),
