@@ -48,8 +48,10 @@ from numba import njit, types
 from railhunt.compiled import F8M, F8V, JACOBIAN, RESIDUAL
 
 #: default mesh: intervals and polynomial degree (Gauss points per interval)
-INTERVALS = 24
+INTERVALS = 16
 DEGREE = 4
+#: points at which an orbit is sampled for its extremes (see Orbit.sample)
+SAMPLES = 512
 #: Newton's method on the collocation system
 MAX_ITER = 10
 STEP_TOL = 1e-9     # weighted norm of the last Newton step
@@ -169,9 +171,13 @@ class Orbit:
     def V(self) -> float:
         return float(self.p[-1])
 
-    def sample(self, per_interval: int = 8) -> np.ndarray:
+    def sample(self, per_interval: int | None = None) -> np.ndarray:
         """The orbit at ``per_interval`` equally spaced points of every interval
-        (the polynomials themselves, not only the nodes): shape (N per_interval, n)."""
+        (the polynomials themselves, not only the nodes): shape (N per_interval, n).
+        By default at least ``SAMPLES`` points in all, so that the extremes of a
+        near-sinusoid are within about 2e-5 of their value."""
+        if per_interval is None:
+            per_interval = max(8, -(-SAMPLES // self.mesh.N))
         z = np.arange(per_interval) / per_interval
         L, _ = self.mesh.basis(z)
         idx = self.mesh.node_index()
@@ -265,7 +271,8 @@ class Collocation:
         cols = np.concatenate([self.colidx, np.full(S, S), np.full(S, S + 1),
                                np.arange(S), np.arange(S + 2)])
         data = np.concatenate([self.D, self.cols[0::2], self.cols[1::2], phase, last])
-        return sp.csc_matrix((data, (rows, cols)), shape=(S + 2, S + 2))
+        keep = data != 0.0  # the kernels' Jacobians are sparse: SuperLU factors less
+        return sp.csc_matrix((data[keep], (rows[keep], cols[keep])), shape=(S + 2, S + 2))
 
     def norm(self, dz: np.ndarray) -> float:
         return math.sqrt(float(dz @ (self.weights * dz)))
