@@ -23,6 +23,7 @@ import numpy as np
 
 from benchmarks.common import REPO, alternating_us, machine, run_python
 from benchmarks.distributed import bench_distributed
+from benchmarks.bifurcation import bench_bifurcation
 from benchmarks.hopf import bench_hopf
 from benchmarks.sweep_interrupt import bench_sweep_interrupt
 from benchmarks.scan import bench_scan
@@ -230,6 +231,7 @@ def main(argv: list[str] | None = None) -> int:
     bench_modes(rep, args.quick)
     bench_distributed(rep, args.quick)
     bench_hopf(rep, args.quick)
+    bench_bifurcation(rep, args.quick)
     doc = {"quick": args.quick, "machine": machine(), "metrics": rep.metrics,
            "wall_s": time.perf_counter() - start,
            "command": "python -m benchmarks" + (" --quick" if args.quick else "")}
