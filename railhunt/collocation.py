@@ -55,6 +55,7 @@ SAMPLES = 512
 #: Newton's method on the collocation system
 MAX_ITER = 10
 STEP_TOL = 1e-9     # weighted norm of the last Newton step
+BACKTRACK = 4       # halvings of a Newton step that does not reduce the residual
 #: relative speed step of the central difference for df/dV
 SPEED_STEP = 1e-6
 
@@ -280,16 +281,31 @@ class Collocation:
     def solve(self, z0: np.ndarray, p: np.ndarray, ref: np.ndarray, closing,
               max_iter: int = MAX_ITER) -> tuple[np.ndarray, int, object]:
         """Newton's method from ``z0``, phase against ``ref``; ``closing(z)`` returns
-        the last equation's value and its row. Returns (z, iterations, factor)."""
+        the last equation's value and its row. Returns (z, iterations, factor).
+
+        A step that does not reduce the residual (weighted like the states) is halved
+        up to ``BACKTRACK`` times: where the right-hand side has a kink (the flange's
+        dead band) and a collocation point lies close to it, the full step can carry
+        the point across and back from one iteration to the next (a cycle of two
+        iterates the full step never leaves); the shorter step breaks it."""
         phase = self.phase_row(ref)
         phase_value0 = phase @ ref[:self.size]
-        z = z0.copy()
-        for it in range(1, max_iter + 1):
+        row_weight = np.tile(self.state_weight, self.mesh.nodes) / self.mesh.nodes
+
+        def residual_at(z):
             self.evaluate(z, p)
             value, last = closing(z)
             r = np.concatenate([self.R, [phase @ z[:self.size] - phase_value0, value]])
-            if not np.all(np.isfinite(r)) or not np.all(np.isfinite(self.D)):
-                raise CollocationError("the model is not finite on the orbit")
+            ok = np.all(np.isfinite(r)) and np.all(np.isfinite(self.D))
+            size = math.sqrt(float(r[:-2] ** 2 @ row_weight + r[-2] ** 2 + r[-1] ** 2)) \
+                if ok else math.inf
+            return r, last, size
+
+        z = z0.copy()
+        r, last, size = residual_at(z)
+        if not math.isfinite(size):
+            raise CollocationError("the model is not finite on the orbit")
+        for it in range(1, max_iter + 1):
             try:
                 lu = spla.splu(self.matrix(phase, last))
                 dz = -lu.solve(r)
@@ -297,10 +313,21 @@ class Collocation:
                 raise CollocationError(f"the collocation system is singular ({exc})") from None
             if not np.all(np.isfinite(dz)):
                 raise CollocationError("the Newton step is not finite")
-            z = z + dz
-            if self.norm(dz) <= STEP_TOL * max(1.0, self.norm(z)):
-                self.evaluate(z, p)
+            step = self.norm(dz)
+            if step <= STEP_TOL * max(1.0, self.norm(z)):
+                z = z + dz
+                residual_at(z)  # leave the blocks evaluated at the solution
                 return z, it, lu
+            lam = 1.0
+            for _ in range(BACKTRACK + 1):
+                trial = z + lam * dz
+                r_t, last_t, size_t = residual_at(trial)
+                if size_t < size or lam <= 0.5 ** BACKTRACK:
+                    break
+                lam /= 2
+            if not math.isfinite(size_t):
+                raise CollocationError("the model is not finite on the orbit")
+            z, r, last, size = trial, r_t, last_t, size_t
         raise CollocationError(f"Newton's method did not converge in {max_iter} iterations")
 
     def tangent(self, z: np.ndarray, p: np.ndarray, ref: np.ndarray, prev: np.ndarray

@@ -304,7 +304,7 @@ class _Follower:
             except CollocationError as exc:
                 ds /= 2
                 if ds < DS_MIN:
-                    self.stop(STOP_NEWTON, f"Newton's method failed near V = {pt.V:.6g} "
+                    self.stop(STOP_NEWTON, "Newton's method failed after the last point, "
                               f"at the smallest step ({exc})", pt.V)
                     return self.branch
                 continue
@@ -328,8 +328,8 @@ class _Follower:
                 return self.branch
             if size < 0.5 * self.start_size and size < self.size(pt.orbit):
                 self.branch.points.append(new)
-                self.stop(STOP_HOPF, "the branch returns to the equilibrium at a Hopf "
-                          f"point near V = {new.V:.6g}", new.V)
+                self.stop(STOP_HOPF, "the branch returns to the equilibrium (a Hopf point)",
+                          new.V)
                 return self.branch
             if t[-1] * tn[-1] < 0:
                 fold = self.fold(z, t, ds)
