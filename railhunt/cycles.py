@@ -28,7 +28,7 @@ The orbits are solved by collocation (:mod:`railhunt.collocation`). A branch:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -44,6 +44,8 @@ UNSTABLE_TOL = 1e-6
 FOLD_ITER = 12
 
 FOLD = "fold"
+#: the note of a fold at a corner of the branch (not located by the secant method)
+CORNER = "corner"
 PERIOD_DOUBLING = "period-doubling"
 TORUS = "torus"
 
@@ -127,6 +129,7 @@ class CyclePoint:
     special: str
     orbit: Orbit
     newton_iterations: int = 0
+    note: str = ""
 
     @property
     def trivial_error(self) -> float:
@@ -298,16 +301,21 @@ class _Follower:
             if len(self.branch.points) >= opt.max_points:
                 self.stop(STOP_POINTS, f"{opt.max_points} points without an end", pt.V)
                 return self.branch
+            corner = False
             try:
                 zn, it, _ = self.corrector(z, t, ds)
                 tn = col.tangent(zn, self.p, z, t)
             except CollocationError as exc:
                 ds /= 2
-                if ds < DS_MIN:
+                if ds >= DS_MIN:
+                    continue
+                got = self.past_corner(z, t, pt)
+                if got is None:
                     self.stop(STOP_NEWTON, "Newton's method failed after the last point, "
                               f"at the smallest step ({exc})", pt.V)
                     return self.branch
-                continue
+                zn, it, tn = got
+                corner, ds = True, DS_START
             new = self.point(zn, it)
             if not lo <= new.V <= hi:
                 self.stop(STOP_RANGE, "the branch leaves the speed range",
@@ -332,13 +340,42 @@ class _Follower:
                           new.V)
                 return self.branch
             if t[-1] * tn[-1] < 0:
-                fold = self.fold(z, t, ds)
-                if fold is not None:
-                    self.branch.points.append(fold)
+                fold = None if corner else self.fold(z, t, ds)
+                if fold is None:  # a corner of the branch: its last point before it
+                    fold = replace(pt, special=FOLD, note=CORNER)
+                self.branch.points.append(fold)
             self._bifurcations(pt, new)
             self.branch.points.append(new)
             z, t, pt = zn, tn, new
             ds = min(opt.ds_max, ds * 1.5) if it <= 3 else (ds / 2 if it >= 6 else ds)
+
+    def past_corner(self, z: np.ndarray, t: np.ndarray, pt: CyclePoint):
+        """A step across a corner of the branch, where no step along the tangent
+        converges: with a piecewise-smooth right-hand side the branch can turn by more
+        than a right angle (at a stiff flange's first contact the growing unstable
+        cycles turn into flange-limited ones of almost fixed amplitude as the speed
+        goes back up), and no hyperplane normal to the old tangent meets it nearby.
+        Tried in turn: a step in the speed back the way it came, and a step that grows
+        the orbit's oscillating part ``d`` (the orbit minus its mean), each closed by
+        ``<d, z - z_prev> = ds`` for a few ``ds``. Returns (z, iterations, tangent) or
+        None."""
+        col = self.col
+        U = pt.orbit.U
+        back = np.zeros(len(z))
+        back[-1] = -math.copysign(1.0, t[-1])
+        grow = np.concatenate([(U - U.mean(axis=0)).ravel(), [0.0, 0.0]])
+        size = self.size(pt.orbit)
+        for d in (back, grow):
+            d = d / col.norm(d)
+            for ds in (0.01, 0.002, 0.0005, 0.0001):
+                try:
+                    zn, it, _ = self.corrector(z, d, ds)
+                except CollocationError:
+                    continue
+                # not the way back along the branch (smaller orbits)
+                if self.size(col.unpack(zn, self.p)) >= size * (1 - 1e-9):
+                    return zn, it, col.tangent(zn, self.p, z, d)
+        return None
 
     def fold(self, z: np.ndarray, t: np.ndarray, ds: float) -> CyclePoint | None:
         """The fold between ``z`` and its step ``ds`` along ``t``: the secant method

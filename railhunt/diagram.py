@@ -142,8 +142,7 @@ class Diagram:
     def _special(self, pt: cycles.CyclePoint, bi: int) -> dict:
         return {"branch": bi + 1, "speed_kmh": round(pt.V / KMH, 6), "period_s": pt.T,
                 "amplitude_m": pt.amplitude,
-                "located": "secant method on the branch's tangent" if pt.special == cycles.FOLD
-                else "linear interpolation of the multiplier between two points"}
+                "located": _located(pt)}
 
     def as_dict(self) -> dict:
         man = kernels.manifest()
@@ -224,6 +223,15 @@ class Diagram:
                              f"{s['speed_kmh']:.4f} km/h, amplitude {1e3 * s['amplitude_m']:.3f} mm")
         lines.append(f"  equilibrium branch: {self.equilibrium_end}")
         return "\n".join(lines)
+
+
+def _located(pt: cycles.CyclePoint) -> str:
+    if pt.special == cycles.FOLD and pt.note == cycles.CORNER:
+        return ("a corner of the branch (a non-smooth fold: no step along the tangent "
+                "converges past it): the last point before the corner")
+    if pt.special == cycles.FOLD:
+        return "secant method on the branch's tangent"
+    return "linear interpolation of the multiplier between two points"
 
 
 # --- computation ----------------------------------------------------------------------
