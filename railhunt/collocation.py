@@ -330,6 +330,16 @@ class Collocation:
             z, r, last, size = trial, r_t, last_t, size_t
         raise CollocationError(f"Newton's method did not converge in {max_iter} iterations")
 
+    def tangent_from(self, lu) -> np.ndarray:
+        """The unit tangent from the factors :meth:`solve` returned for an arclength
+        condition along ``prev``: the same matrix as :meth:`tangent`'s, at the last
+        Newton iterate (within the convergence tolerance of the solution), so no
+        factorisation more."""
+        rhs = np.zeros(self.size + 2)
+        rhs[-1] = 1.0
+        t = lu.solve(rhs)
+        return t / self.norm(t)
+
     def tangent(self, z: np.ndarray, p: np.ndarray, ref: np.ndarray, prev: np.ndarray
                 ) -> np.ndarray:
         """The unit tangent (weighted norm) of the branch at ``z`` (evaluated there),

@@ -303,8 +303,8 @@ class _Follower:
                 return self.branch
             corner = False
             try:
-                zn, it, _ = self.corrector(z, t, ds)
-                tn = col.tangent(zn, self.p, z, t)
+                zn, it, lu = self.corrector(z, t, ds)
+                tn = col.tangent_from(lu)
             except CollocationError as exc:
                 ds /= 2
                 if ds >= DS_MIN:
@@ -382,13 +382,13 @@ class _Follower:
         (Illinois) on the tangent's speed component, bracketed in [0, ds]."""
         a, ga = 0.0, t[-1]
         b = ds
-        gb = self.col.tangent(self.corrector(z, t, ds)[0], self.p, z, t)[-1]
+        gb = self.col.tangent_from(self.corrector(z, t, ds)[2])[-1]
         best, last = None, 0
         for _ in range(FOLD_ITER):
             s = (a * gb - b * ga) / (gb - ga)
             try:
-                zs, it, _ = self.corrector(z, t, s)
-                gs = self.col.tangent(zs, self.p, z, t)[-1]
+                zs, it, lu = self.corrector(z, t, s)
+                gs = self.col.tangent_from(lu)[-1]
             except CollocationError:
                 return best
             best = self.point(zs, it, FOLD)

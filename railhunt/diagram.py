@@ -217,9 +217,10 @@ class Diagram:
             lines.append(f"  branch {i + 1} from {br['from_hopf_kmh']:.2f} km/h: {br['points']} "
                          f"points, {span}, {br['stable_points']} stable; stopped{stop}: "
                          f"{br['stop_reason']}")
-        for kind in ("folds", "period_doublings", "tori"):
+        for kind, word in (("folds", "fold"), ("period_doublings", "period doubling"),
+                           ("tori", "torus bifurcation")):
             for s in d[kind]:
-                lines.append(f"  {kind[:-1].replace('_', ' ')} on branch {s['branch']}: "
+                lines.append(f"  {word} on branch {s['branch']}: "
                              f"{s['speed_kmh']:.4f} km/h, amplitude {1e3 * s['amplitude_m']:.3f} mm")
         lines.append(f"  equilibrium branch: {self.equilibrium_end}")
         return "\n".join(lines)
