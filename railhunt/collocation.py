@@ -357,11 +357,17 @@ class Collocation:
         """The monodromy matrix of the orbit last evaluated (see module doc, 5.)."""
         N, m, n = self.mesh.N, self.mesh.m, self.n
         D = self.D.reshape(N, m * n, (m + 1) * n)
-        first, rest = D[:, :, :n], D[:, :, n:]
-        Phi = -np.linalg.solve(rest, first)[:, -n:, :]  # (N, n, n)
         out = np.eye(n)
         for i in range(N):
-            out = Phi[i] @ out
+            # the blocks are as sparse as the kernels' Jacobian (about 12 % for the
+            # 20-DOF model): sparse factors cost less than dense ones
+            rest = sp.csc_matrix(D[i, :, n:])
+            try:
+                Phi = -spla.splu(rest).solve(np.ascontiguousarray(D[i, :, :n]))[-n:]
+            except RuntimeError as exc:
+                raise CollocationError(f"an interval's collocation block is singular "
+                                       f"({exc})") from None
+            out = Phi @ out
         return out
 
     def multipliers(self) -> np.ndarray:

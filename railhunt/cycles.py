@@ -316,7 +316,12 @@ class _Follower:
                     return self.branch
                 zn, it, tn = got
                 corner, ds = True, DS_START
-            new = self.point(zn, it)
+            try:
+                new = self.point(zn, it)
+            except CollocationError as exc:
+                self.stop(STOP_NEWTON, f"no Floquet multipliers after the last point ({exc})",
+                          pt.V)
+                return self.branch
             if not lo <= new.V <= hi:
                 self.stop(STOP_RANGE, "the branch leaves the speed range",
                           hi if new.V > hi else lo)

@@ -97,3 +97,44 @@ class Oscillator:
         z[:, 0] = amplitude * np.cos(2 * np.pi * s)
         z[:, 1] = amplitude * np.sin(2 * np.pi * s)
         return z @ MIX.T
+
+
+#: a wall on the Bautin cycles: r' = r g(r^2) - WALL_K max(r - WALL_R, 0), a kink at
+#: r = WALL_R crossed by the whole orbit at once (the flange's dead band in miniature)
+WALL_K, WALL_R = 2.0, 0.5
+
+
+@njit(types.void(F8V, F8V, F8V), cache=True)
+def wall_residual(X, p, out):
+    bautin_residual(X, p, out)
+    z = QT @ X
+    r = math.hypot(z[0], z[1])
+    if r > WALL_R:
+        s = WALL_K * (1.0 - WALL_R / r)
+        fz = np.zeros(N)
+        fz[0], fz[1] = -s * z[0], -s * z[1]
+        out += Q @ fz
+
+
+@njit(types.void(F8V, F8V, F8M), cache=True)
+def wall_jacobian(X, p, out):
+    bautin_jacobian(X, p, out)
+    z = QT @ X
+    r = math.hypot(z[0], z[1])
+    if r > WALL_R:
+        s = WALL_K * (1.0 - WALL_R / r)
+        ds = WALL_K * WALL_R / r ** 2
+        Jz = np.zeros((N, N))
+        for i in range(2):
+            for j in range(2):
+                Jz[i, j] = -ds * z[i] * z[j] / r
+            Jz[i, i] -= s
+        out += Q @ Jz @ QT
+
+
+class BautinWall(Bautin):
+    """The Bautin normal form with the wall: for r > WALL_R the cycles satisfy
+    mu = WALL_K (r - WALL_R) / r - r^2 + r^4, and the branch turns at r = WALL_R
+    (mu = -3/16) in a corner: a non-smooth fold."""
+    residual = wall_residual
+    jacobian = wall_jacobian

@@ -113,3 +113,26 @@ def test_orbit_sample_and_amplitude():
     exact = Oscillator.orbit(np.arange(8 * 8) / 64, 0.5)
     np.testing.assert_allclose(orbit.sample(8), exact, atol=2e-3)
     assert orbit.amplitude(0) == pytest.approx(0.5 * np.ptp(exact[:, 0]), rel=1e-2)
+
+
+def test_branch_through_a_kink_of_the_right_hand_side():
+    """The whole orbit meets the wall at once: the branch has a corner there (a
+    non-smooth fold), the Newton iteration converges on both sides, and every orbit
+    beyond the wall is on its exact curve."""
+    from cycle_systems import WALL_K, WALL_R, BautinWall
+    opt = cycles.Options((-1.0, 0.4), np.ones(BautinWall.n_states), max_size=3.0,
+                         mesh=Mesh.uniform(16, 4))
+    br = cycles.follow(BautinWall, np.array([0.0]), START, opt)
+    assert br.stop == cycles.STOP_RANGE, br.reason
+    beyond = 0
+    for pt in br.points:
+        r = float(np.mean(Bautin.radius(pt.orbit.U)))
+        if r > WALL_R + 1e-6 and not pt.special:
+            beyond += 1
+            assert pt.V == pytest.approx(WALL_K * (r - WALL_R) / r - r ** 2 + r ** 4, abs=1e-7)
+            assert pt.stable
+    assert beyond >= 3
+    folds = br.of_kind(cycles.FOLD)
+    assert len(folds) == 1 and folds[0].V == pytest.approx(-3 / 16, abs=1e-3)
+    low = cycles.lowest_stable([br])
+    assert low.V == pytest.approx(-3 / 16, abs=1e-3)
