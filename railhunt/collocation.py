@@ -184,6 +184,23 @@ class Orbit:
         idx = self.mesh.node_index()
         return np.einsum("kj,ijr->ikr", L, self.U[idx]).reshape(-1, self.U.shape[1])
 
+    def at(self, s: np.ndarray) -> np.ndarray:
+        """The orbit at the scaled times ``s`` (taken modulo 1): shape (len(s), n)."""
+        s = np.mod(np.asarray(s, dtype=float), 1.0)
+        edges = np.concatenate([[0.0], np.cumsum(self.mesh.h)])
+        i = np.clip(np.searchsorted(edges, s, side="right") - 1, 0, self.mesh.N - 1)
+        z = (s - edges[i]) / self.mesh.h[i]
+        idx = self.mesh.node_index()
+        out = np.empty((len(s), self.U.shape[1]))
+        for k, (ii, zz) in enumerate(zip(i, z)):
+            L, _ = self.mesh.basis(np.array([zz]))
+            out[k] = L[0] @ self.U[idx[ii]]
+        return out
+
+    def on(self, mesh: "Mesh") -> "Orbit":
+        """The same orbit on another mesh (its polynomials evaluated at the new nodes)."""
+        return Orbit(self.at(mesh.times), self.T, self.p, mesh)
+
     def peak_to_peak(self, index: int) -> float:
         y = self.sample()[:, index]
         return float(y.max() - y.min())

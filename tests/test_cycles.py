@@ -136,3 +136,12 @@ def test_branch_through_a_kink_of_the_right_hand_side():
     assert len(folds) == 1 and folds[0].V == pytest.approx(-3 / 16, abs=1e-3)
     low = cycles.lowest_stable([br])
     assert low.V == pytest.approx(-3 / 16, abs=1e-3)
+
+
+def test_orbit_on_another_mesh():
+    mesh = Mesh.uniform(8, 4)
+    orbit = Orbit(Oscillator.orbit(mesh.times, 0.5), 2 * math.pi, np.array([0.0]), mesh)
+    s = np.linspace(-0.5, 1.5, 41)  # times are taken modulo the period
+    np.testing.assert_allclose(orbit.at(s), Oscillator.orbit(s, 0.5), atol=1e-5)
+    finer = orbit.on(Mesh.uniform(12, 3))
+    np.testing.assert_allclose(finer.U, Oscillator.orbit(finer.mesh.times, 0.5), atol=1e-5)
