@@ -175,7 +175,10 @@ def _equilibrium(k, p: np.ndarray, x0: np.ndarray) -> np.ndarray:
     for _ in range(20):
         k.residual(x, p, f)
         k.jacobian(x, p, J)
-        dx = np.linalg.solve(J, -f)
+        try:
+            dx = np.linalg.solve(J, -f)
+        except np.linalg.LinAlgError:
+            break  # a singular Jacobian: keep the estimate (it only starts Newton)
         x += dx
         if np.max(np.abs(dx)) <= 1e-13 * max(1.0, np.max(np.abs(x))):
             break
@@ -288,8 +291,12 @@ class _Follower:
         col, opt, W = self.col, self.opt, self.col.weights
         e_V = np.zeros(len(z))
         e_V[-1] = side / W[-1]
-        t = col.tangent(z, self.p, z, e_V)
-        pt = self.point(z, 0)
+        try:
+            t = col.tangent(z, self.p, z, e_V)
+            pt = self.point(z, 0)
+        except CollocationError as exc:
+            self.stop(STOP_START, f"no tangent or multipliers at the first cycle ({exc})")
+            return self.branch
         if opt.limit is not None and pt.peak > opt.limit:
             self.stop(STOP_LIMIT, opt.limit_reason + " (already at the Hopf point)",
                       self.start.V)
@@ -345,7 +352,7 @@ class _Follower:
                           new.V)
                 return self.branch
             if t[-1] * tn[-1] < 0:
-                fold = None if corner else self.fold(z, t, ds)
+                fold = None if corner else self.fold(z, t, ds, tn[-1])
                 if fold is None:  # a corner of the branch: its last point before it
                     fold = replace(pt, special=FOLD, note=CORNER)
                 self.branch.points.append(fold)
@@ -382,12 +389,13 @@ class _Follower:
                     return zn, it, col.tangent(zn, self.p, z, d)
         return None
 
-    def fold(self, z: np.ndarray, t: np.ndarray, ds: float) -> CyclePoint | None:
-        """The fold between ``z`` and its step ``ds`` along ``t``: the secant method
-        (Illinois) on the tangent's speed component, bracketed in [0, ds]."""
+    def fold(self, z: np.ndarray, t: np.ndarray, ds: float, gb: float
+             ) -> CyclePoint | None:
+        """The fold between ``z`` and its step ``ds`` along ``t`` (where the tangent's
+        speed component is ``gb``): the secant method (Illinois) on that component,
+        bracketed in [0, ds]."""
         a, ga = 0.0, t[-1]
         b = ds
-        gb = self.col.tangent_from(self.corrector(z, t, ds)[2])[-1]
         best, last = None, 0
         for _ in range(FOLD_ITER):
             s = (a * gb - b * ga) / (gb - ga)
