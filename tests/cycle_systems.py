@@ -138,3 +138,55 @@ class BautinWall(Bautin):
     (mu = -3/16) in a corner: a non-smooth fold."""
     residual = wall_residual
     jacobian = wall_jacobian
+
+
+#: a circle r^2 = 1 + mu (born at a supercritical Hopf point at mu = -1, l1 = -2) with a
+#: Moebius band around it: the transverse plane (p, q) turns by half a turn per period,
+#: v' = [a I + b M(theta) + J / 2] v (a = (mu - 1) / 2, b = (mu + 1) / 2,
+#: M = [[cos, sin], [sin, -cos]]), so its multipliers are -exp(2 pi mu) and
+#: -exp(-2 pi): a period doubling at mu = 0. EPS regularises the angle at r = 0.
+EPS = 1e-12
+
+
+@njit(types.void(F8V, F8V, F8V), cache=True)
+def moebius_residual(X, p, out):
+    x, y, a1, a2 = X[0], X[1], X[2], X[3]
+    mu = p[-1]
+    r2 = x * x + y * y
+    g = 1.0 + mu - r2
+    rho = math.sqrt(r2 + EPS)
+    c, s = x / rho, y / rho
+    a, b = (mu - 1.0) / 2, (mu + 1.0) / 2
+    out[0] = -y + x * g
+    out[1] = x + y * g
+    out[2] = a * a1 + b * (c * a1 + s * a2) - a2 / 2
+    out[3] = a * a2 + b * (s * a1 - c * a2) + a1 / 2
+
+
+@njit(types.void(F8V, F8V, F8M), cache=True)
+def moebius_jacobian(X, p, out):
+    x, y, a1, a2 = X[0], X[1], X[2], X[3]
+    mu = p[-1]
+    r2 = x * x + y * y
+    g = 1.0 + mu - r2
+    rho = math.sqrt(r2 + EPS)
+    c, s = x / rho, y / rho
+    a, b = (mu - 1.0) / 2, (mu + 1.0) / 2
+    r3 = rho ** 3
+    cx, cy = (y * y + EPS) / r3, -x * y / r3
+    sx, sy = -x * y / r3, (x * x + EPS) / r3
+    out[:, :] = 0.0
+    out[0, 0], out[0, 1] = g - 2 * x * x, -1.0 - 2 * x * y
+    out[1, 0], out[1, 1] = 1.0 - 2 * x * y, g - 2 * y * y
+    out[2, 0], out[2, 1] = b * (cx * a1 + sx * a2), b * (cy * a1 + sy * a2)
+    out[2, 2], out[2, 3] = a + b * c, b * s - 0.5
+    out[3, 0], out[3, 1] = b * (sx * a1 - cx * a2), b * (sy * a1 - cy * a2)
+    out[3, 2], out[3, 3] = b * s + 0.5, a - b * c
+
+
+class Moebius:
+    n_states = 4
+    residual = moebius_residual
+    jacobian = moebius_jacobian
+    q = np.array([1.0, -1.0j, 0.0, 0.0]) / math.sqrt(2)
+    l1 = -2.0

@@ -145,3 +145,23 @@ def test_orbit_on_another_mesh():
     np.testing.assert_allclose(orbit.at(s), Oscillator.orbit(s, 0.5), atol=1e-5)
     finer = orbit.on(Mesh.uniform(12, 3))
     np.testing.assert_allclose(finer.U, Oscillator.orbit(finer.mesh.times, 0.5), atol=1e-5)
+
+
+def test_period_doubling_is_located():
+    from cycle_systems import Moebius
+    start = cycles.HopfStart(-1.0, 1.0, np.zeros(4), Moebius.q, Moebius.l1)
+    opt = cycles.Options((-1.5, 0.5), np.ones(4), max_size=3.0, ds_max=0.1,
+                         mesh=Mesh.uniform(16, 4))
+    br = cycles.follow(Moebius, np.array([-1.0]), start, opt)
+    assert br.stop == cycles.STOP_RANGE, br.reason
+    pds = br.of_kind(cycles.PERIOD_DOUBLING)
+    assert len(pds) == 1 and abs(pds[0].V) < 0.02
+    assert not br.of_kind(cycles.FOLD) and not br.of_kind(cycles.TORUS)
+    for pt in br.points:
+        if pt.special:
+            continue
+        assert pt.stable == (pt.V < 0)  # supercritical: stable from the Hopf point on
+        flip = -math.exp(2 * math.pi * pt.V)
+        assert np.min(np.abs(pt.multipliers - flip)) < 1e-6 * max(1.0, abs(flip))
+    low = cycles.lowest_stable([br])
+    assert low.at == "hopf" and low.V == -1.0
