@@ -104,13 +104,20 @@ class Oscillator:
 WALL_K, WALL_R = 2.0, 0.5
 
 
+@njit(cache=True)
+def _wall(X):
+    """The Bautin coordinates z, the radius r and the wall's stiffness factor s(r)
+    (0 inside the wall)."""
+    z = QT @ X
+    r = math.hypot(z[0], z[1])
+    return z, r, WALL_K * (1.0 - WALL_R / r) if r > WALL_R else 0.0
+
+
 @njit(types.void(F8V, F8V, F8V), cache=True)
 def wall_residual(X, p, out):
     bautin_residual(X, p, out)
-    z = QT @ X
-    r = math.hypot(z[0], z[1])
+    z, r, s = _wall(X)
     if r > WALL_R:
-        s = WALL_K * (1.0 - WALL_R / r)
         fz = np.zeros(N)
         fz[0], fz[1] = -s * z[0], -s * z[1]
         out += Q @ fz
@@ -119,10 +126,8 @@ def wall_residual(X, p, out):
 @njit(types.void(F8V, F8V, F8M), cache=True)
 def wall_jacobian(X, p, out):
     bautin_jacobian(X, p, out)
-    z = QT @ X
-    r = math.hypot(z[0], z[1])
+    z, r, s = _wall(X)
     if r > WALL_R:
-        s = WALL_K * (1.0 - WALL_R / r)
         ds = WALL_K * WALL_R / r ** 2
         Jz = np.zeros((N, N))
         for i in range(2):
@@ -148,15 +153,19 @@ class BautinWall(Bautin):
 EPS = 1e-12
 
 
+@njit(cache=True)
+def _moebius_terms(X, mu):
+    """The circle's growth g, the regularised radius rho, the angle's cos and sin and
+    the band's a and b (see above)."""
+    r2 = X[0] * X[0] + X[1] * X[1]
+    rho = math.sqrt(r2 + EPS)
+    return 1.0 + mu - r2, rho, X[0] / rho, X[1] / rho, (mu - 1.0) / 2, (mu + 1.0) / 2
+
+
 @njit(types.void(F8V, F8V, F8V), cache=True)
 def moebius_residual(X, p, out):
     x, y, a1, a2 = X[0], X[1], X[2], X[3]
-    mu = p[-1]
-    r2 = x * x + y * y
-    g = 1.0 + mu - r2
-    rho = math.sqrt(r2 + EPS)
-    c, s = x / rho, y / rho
-    a, b = (mu - 1.0) / 2, (mu + 1.0) / 2
+    g, rho, c, s, a, b = _moebius_terms(X, p[-1])
     out[0] = -y + x * g
     out[1] = x + y * g
     out[2] = a * a1 + b * (c * a1 + s * a2) - a2 / 2
@@ -166,12 +175,7 @@ def moebius_residual(X, p, out):
 @njit(types.void(F8V, F8V, F8M), cache=True)
 def moebius_jacobian(X, p, out):
     x, y, a1, a2 = X[0], X[1], X[2], X[3]
-    mu = p[-1]
-    r2 = x * x + y * y
-    g = 1.0 + mu - r2
-    rho = math.sqrt(r2 + EPS)
-    c, s = x / rho, y / rho
-    a, b = (mu - 1.0) / 2, (mu + 1.0) / 2
+    g, rho, c, s, a, b = _moebius_terms(X, p[-1])
     r3 = rho ** 3
     cx, cy = (y * y + EPS) / r3, -x * y / r3
     sx, sy = -x * y / r3, (x * x + EPS) / r3
