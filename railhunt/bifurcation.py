@@ -66,12 +66,14 @@ def _run(args) -> int:
             doc = d.as_dict()
             doc["files"] = [str(p) for p in paths]
             text = cli.json_text(doc, indent=1) + "\n"
-            journal.atomic_write(args.out / EQUILIBRIA,
-                                 journal.csv_text(diagram.EQUILIBRIA_COLUMNS, d.equilibrium_rows()))
-            journal.atomic_write(args.out / CYCLES,
-                                 journal.csv_text(diagram.CYCLES_COLUMNS, d.cycle_rows()))
+            tables = {EQUILIBRIA: journal.csv_text(diagram.EQUILIBRIA_COLUMNS,
+                                                   d.equilibrium_rows()),
+                      CYCLES: journal.csv_text(diagram.CYCLES_COLUMNS, d.cycle_rows())}
             if args.plot:
                 diagram.plot(d, args.out / PLOT)
+            # the slow parts are done: the files follow each other, the JSON last
+            for name, table in tables.items():
+                journal.atomic_write(args.out / name, table)
             journal.atomic_write(args.out / JSON_NAME, text)
     except BaseException:
         if not existed and args.out.is_dir() and not any(
