@@ -41,6 +41,9 @@ DS_MAX = 0.5
 MAX_POINTS = 400
 #: a non-trivial multiplier with modulus above 1 + this is unstable
 UNSTABLE_TOL = 1e-6
+#: a point whose trivial multiplier is further than this from 1 has multipliers too
+#: inaccurate to decide its stability (the mesh does not resolve a kink on the orbit)
+RELIABLE = 1e-3
 FOLD_ITER = 12
 
 FOLD = "fold"
@@ -137,6 +140,12 @@ class CyclePoint:
         return float(abs(self.multipliers[0] - 1.0))
 
     @property
+    def reliable(self) -> bool:
+        """Whether the multipliers can decide stability: the trivial one within
+        ``RELIABLE`` of 1 (a kink poorly resolved by the mesh moves it further)."""
+        return self.trivial_error <= RELIABLE
+
+    @property
     def max_multiplier(self) -> float:
         """The largest modulus of a non-trivial multiplier."""
         return float(np.max(np.abs(self.multipliers[1:]), initial=0.0))
@@ -162,6 +171,15 @@ class Branch:
 
     def of_kind(self, kind: str) -> list[CyclePoint]:
         return [pt for pt in self.points if pt.special == kind]
+
+
+def _fixed_speed(V: float):
+    """The closing equation ``V = const`` for :meth:`Collocation.solve`."""
+    def closing(z):
+        row = np.zeros(len(z))
+        row[-1] = 1.0
+        return z[-1] - V, row
+    return closing
 
 
 def is_stable(mu: np.ndarray) -> bool:
@@ -259,12 +277,8 @@ class _Follower:
             U = harmonic_guess(x0, st.q, rho, opt.mesh)
             z0 = np.concatenate([U.ravel(), [self.T0, V]])
 
-            def fixed_speed(z, V=V):
-                row = np.zeros(len(z))
-                row[-1] = 1.0
-                return z[-1] - V, row
             try:
-                z, it, _ = self.col.solve(z0, self.p, z0, fixed_speed)
+                z, it, _ = self.col.solve(z0, self.p, z0, _fixed_speed(V))
             except CollocationError as exc:
                 last_error = str(exc)
                 size /= 2
@@ -367,16 +381,31 @@ class _Follower:
         than a right angle (at a stiff flange's first contact the growing unstable
         cycles turn into flange-limited ones of almost fixed amplitude as the speed
         goes back up), and no hyperplane normal to the old tangent meets it nearby.
-        Tried in turn: a step in the speed back the way it came, and a step that grows
-        the orbit's oscillating part ``d`` (the orbit minus its mean), each closed by
-        ``<d, z - z_prev> = ds`` for a few ``ds``. Returns (z, iterations, tangent) or
-        None."""
+        Tried in turn: the orbit a little grown at a fixed speed a little back the way
+        it came; a step in the speed back; and a step that grows the orbit's
+        oscillating part ``d`` (the orbit minus its mean), these two closed by
+        ``<d, z - z_prev> = ds`` for a few ``ds``. An orbit smaller than the last is
+        refused (that is the way back along the branch). Returns (z, iterations,
+        tangent) or None."""
         col = self.col
         U = pt.orbit.U
         back = np.zeros(len(z))
         back[-1] = -math.copysign(1.0, t[-1])
         grow = np.concatenate([(U - U.mean(axis=0)).ravel(), [0.0, 0.0]])
         size = self.size(pt.orbit)
+        gd = grow / col.norm(grow)
+        # first at a fixed speed a little back, from the orbit grown a little: where
+        # the branch turns back on itself (a hairpin, as at a stiff flange) the new
+        # orbits lie just outside the old ones
+        for dv in (0.01, 0.002, 0.0005):
+            for eps in (1e-3, 1e-4):
+                z0 = z + eps * gd + dv * back / col.norm(back)
+                try:
+                    zn, it, _ = col.solve(z0, self.p, z, _fixed_speed(z0[-1]), max_iter=30)
+                except CollocationError:
+                    continue
+                if self.size(col.unpack(zn, self.p)) >= size * (1 - 1e-9):
+                    return zn, it, col.tangent(zn, self.p, z, back)
         for d in (back, grow):
             d = d / col.norm(d)
             for ds in (0.01, 0.002, 0.0005, 0.0001):
@@ -498,7 +527,8 @@ def lowest_stable(branches: list[Branch]) -> LowestStable:
     for bi, br in enumerate(branches):
         pts = [p for p in br.points if p.special in ("", FOLD)]
         for i, p in enumerate(pts):
-            stable = p.stable or (p.special == FOLD and _fold_bounds_stable(pts, i))
+            stable = (p.stable and p.reliable) or (p.special == FOLD
+                                                   and _fold_bounds_stable(pts, i))
             if not stable or (best.V is not None and p.V >= best.V):
                 continue
             if p.special == FOLD:
@@ -518,8 +548,8 @@ def lowest_stable(branches: list[Branch]) -> LowestStable:
 
 def _fold_bounds_stable(pts: list[CyclePoint], i: int) -> bool:
     """A fold is the edge of a stable part when a neighbour is stable."""
-    return any(0 <= j < len(pts) and pts[j].stable and not pts[j].special
-               for j in (i - 1, i + 1))
+    return any(0 <= j < len(pts) and pts[j].stable and pts[j].reliable
+               and not pts[j].special for j in (i - 1, i + 1))
 
 
 def stable_amplitude_at(branches: list[Branch], V: float) -> float | None:
@@ -529,7 +559,8 @@ def stable_amplitude_at(branches: list[Branch], V: float) -> float | None:
     for br in branches:
         pts = [p for p in br.points if p.special in ("", FOLD)]
         for a, b in zip(pts, pts[1:]):
-            if a.stable and b.stable and min(a.V, b.V) <= V <= max(a.V, b.V) and a.V != b.V:
+            if (a.stable and b.stable and a.reliable and b.reliable
+                    and min(a.V, b.V) <= V <= max(a.V, b.V) and a.V != b.V):
                 amp = a.amplitude + (V - a.V) / (b.V - a.V) * (b.amplitude - a.amplitude)
                 out = amp if out is None else max(out, amp)
     return out

@@ -43,7 +43,8 @@ LEADING = "y_w11"
 EQUILIBRIA_COLUMNS = ["speed_kmh", "y_w11_m", "max_real", "stable", "flags"]
 CYCLES_COLUMNS = ["branch", "speed_kmh", "period_s", "amplitude_m", "y_w11_max_m",
                   "y_w11_min_m", "lateral_peak_m", "stable", "unstable_multipliers",
-                  "max_multiplier", "trivial_multiplier_error", "special"]
+                  "max_multiplier", "trivial_multiplier_error", "stability_reliable",
+                  "special"]
 
 
 @dataclass(frozen=True)
@@ -106,11 +107,17 @@ class Diagram:
 
     def nonlinear_note(self) -> str:
         if self.lowest.V is not None:
-            return {cycles.FOLD: "the fold of a limit-cycle branch",
+            text = {cycles.FOLD: "the fold of a limit-cycle branch",
                     "hopf": "a supercritical Hopf point",
                     "branch stop": "where a stable part of a branch stops: an upper bound "
                                    "(the branch could not be followed further)",
                     "point": "a continuation point"}[self.lowest.at]
+            shaky = [p for b in self.branches for p in b.points
+                     if p.stable and not p.reliable and p.V < self.lowest.V]
+            if shaky:
+                text += (f"; an upper bound: {len(shaky)} cycles below it have multipliers "
+                         "too inaccurate to decide their stability (refine --intervals)")
+            return text
         if not self.branches:
             return "no Hopf point in the speed range"
         return "no branch reached a stable cycle before it stopped (see each branch's stop)"
@@ -136,6 +143,7 @@ class Diagram:
                     "unstable_multipliers": pt.unstable_count,
                     "max_multiplier": f"{pt.max_multiplier:.9e}",
                     "trivial_multiplier_error": f"{pt.trivial_error:.3e}",
+                    "stability_reliable": int(pt.reliable),
                     "special": pt.special})
         return rows
 
@@ -156,6 +164,7 @@ class Diagram:
                 "speed_kmh": [round(min(p.V for p in pts) / KMH, 6),
                               round(max(p.V for p in pts) / KMH, 6)] if pts else None,
                 "stable_points": sum(p.stable for p in pts),
+                "unreliable_points": sum(not p.reliable for p in pts),
                 "stop": br.stop, "stop_reason": br.reason,
                 "stop_speed_kmh": None if br.stop_V is None else round(br.stop_V / KMH, 6)})
         low = self.lowest
@@ -214,9 +223,12 @@ class Diagram:
             rng = br["speed_kmh"]
             span = f"{rng[0]:.2f} to {rng[1]:.2f} km/h" if rng else "no points"
             stop = "" if br["stop_speed_kmh"] is None else f" at {br['stop_speed_kmh']:.2f} km/h"
+            bad = br["unreliable_points"]
+            shaky = (f" ({bad} with multipliers too inaccurate to decide stability: "
+                     f"|mu_trivial - 1| > {cycles.RELIABLE:g}, refine --intervals)" if bad else "")
             lines.append(f"  branch {i + 1} from {br['from_hopf_kmh']:.2f} km/h: {br['points']} "
-                         f"points, {span}, {br['stable_points']} stable; stopped{stop}: "
-                         f"{br['stop_reason']}")
+                         f"points, {span}, {br['stable_points']} stable{shaky}; "
+                         f"stopped{stop}: {br['stop_reason']}")
         for kind, word in (("folds", "fold"), ("period_doublings", "period doubling"),
                            ("tori", "torus bifurcation")):
             for s in d[kind]:
