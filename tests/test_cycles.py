@@ -165,3 +165,19 @@ def test_period_doubling_is_located():
         assert np.min(np.abs(pt.multipliers - flip)) < 1e-6 * max(1.0, abs(flip))
     low = cycles.lowest_stable([br])
     assert low.at == "hopf" and low.V == -1.0
+
+
+def test_inaccurate_multipliers_do_not_decide_the_lowest_stable_speed(bautin):
+    """A cycle whose trivial multiplier is far from 1 (a kink the mesh does not
+    resolve) is marked unreliable and not taken as the lowest stable speed."""
+    from dataclasses import replace
+    fold = bautin.of_kind(cycles.FOLD)[0]
+    good = [p for p in bautin.points if p.stable and not p.special]
+    assert all(p.reliable for p in good)
+    mu = good[0].multipliers.copy()
+    mu[0] = 1.01  # the trivial multiplier 1e-2 off
+    shaky = replace(good[0], V=fold.V - 0.1, multipliers=mu)
+    assert shaky.stable and not shaky.reliable
+    branch = cycles.Branch(START, bautin.points + [shaky], bautin.stop)
+    low = cycles.lowest_stable([branch])
+    assert low.V == pytest.approx(fold.V) and low.at == cycles.FOLD
