@@ -10,8 +10,9 @@ a null vector ``v`` and the speed ``V``::
     J_qq(q, V) v     = 0      v spans the null space of J_qq           (m)
     c.v - 1          = 0      normalisation                            (1)
 
-is solved by Newton's method with the generated second derivatives (``B``) and the
-speed derivatives of :meth:`railhunt.hopf.Forms.speed_derivatives`.
+is solved by Newton's method (compiled: :func:`railhunt.hopfsystem.fold_newton`) with
+the generated second derivatives (``B``) and the speed derivatives by central
+differences.
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-from railhunt.hopf import MAX_ITER, SPEED_TOL, Forms, HopfError
+from railhunt import hopfsystem as hs
+from railhunt.hopf import MAX_ITER, SPEED_TOL, Forms, HopfError, nonlinear_states
 from railhunt.params import KMH
 
 
@@ -48,35 +50,15 @@ def fold_point(F: Forms, x0: np.ndarray, max_iter: int = MAX_ITER
         raise FoldError("the coordinates' Jacobian has no real eigenvalue: no fold near")
     v = np.real(vecs[:, real[np.argmin(np.abs(lam[real]))]])
     v /= np.linalg.norm(v)
-    c = v.copy()
-    V = F.V
-    full_v = np.zeros(n)
-    for _ in range(max_iter):
-        Fv = F.at_speed(V)
-        J = Fv.J(x)
-        full_v[:m] = v
-        r = np.concatenate([Fv.f(x)[m:], J[m:, :m] @ v, [c @ v - 1.0]])
-        if not np.all(np.isfinite(r)):
-            raise FoldError("the fold system is not finite")
-        M = np.zeros((2 * m + 1, 2 * m + 1))
-        M[:m, :m] = J[m:, :m]
-        df, dJv = Fv.speed_derivatives(x, full_v)
-        M[:m, -1] = df[m:]
-        M[m:2 * m, :m] = Fv.B_matrix(x, full_v)[m:, :m]
-        M[m:2 * m, m:2 * m] = J[m:, :m]
-        M[m:2 * m, -1] = dJv[m:]
-        M[-1, m:2 * m] = c
-        try:
-            d = -sla.solve(M, r, check_finite=True)
-        except (ValueError, sla.LinAlgError) as exc:
-            raise FoldError(f"the fold system is singular ({exc})") from None
-        x[:m] += d[:m]
-        v += d[m:2 * m]
-        V += d[-1]
-        if not (np.isfinite(V) and V > 0):
-            break
-        if abs(d[-1]) <= SPEED_TOL and np.max(np.abs(d[:m])) <= 1e-12 * max(
-                1.0, float(np.max(np.abs(x[:m])))):
-            return float(V) / KMH, x
+    k = F.k
+    nl = np.array(nonlinear_states(k, F.p), dtype=np.int64)
+    x, V, status = hs.run(hs.fold_newton, k, k.residual, k.jacobian, k.B, nl, x,
+                          np.ascontiguousarray(v), F.p, int(max_iter), SPEED_TOL)
+    if status == hs.OK:
+        return float(V) / KMH, x
+    if status == hs.SINGULAR:
+        raise FoldError("the fold system is singular or not finite")
+    if status == hs.NOT_FINITE:
+        raise FoldError("the fold system is not finite")
     raise FoldError(f"Newton's method on the fold system did not converge in {max_iter} "
                     "iterations")

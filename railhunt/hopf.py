@@ -13,8 +13,13 @@ speed ``V``, the frequency ``w`` and an eigenvector ``q`` of the Jacobian solve 
 with ``c`` a fixed vector (the eigenvector estimate at the start). Its Jacobian in
 ``(x, qr, qi, w, V)`` needs the second derivative of ``f`` in the state (the
 generated bilinear form ``B``) and the derivative of ``f`` and ``J q`` in the speed
-(:meth:`Forms.speed_derivatives`), so Newton's method converges quadratically from
-the bracket the speed march found.
+(central differences, relative step 1e-6: the point located is exact regardless, and
+a search then compiles only ``residual``, ``jacobian``, ``B`` and ``C``), so Newton's
+method converges quadratically from the bracket the speed march found.
+
+The numerical work (Newton's method, ``l1``, the sensitivities' solve, the
+continuation's corrector) runs in compiled code, :mod:`railhunt.hopfsystem`; this
+module states the systems and tells what their answers mean.
 
 At the Hopf point the first Lyapunov coefficient (Kuznetsov, *Elements of Applied
 Bifurcation Theory*, the n-dimensional formula; ``A = J(x, V)``)::
@@ -47,6 +52,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from railhunt import forms
+from railhunt import hopfsystem as hs
 from railhunt.params import KMH
 
 #: Newton iterations allowed on the Hopf system before the bracket is kept instead
@@ -116,53 +122,12 @@ class Forms:
         self.k.jacobian(x, self.p, out)
         return out
 
-    def _B(self, x, u, v) -> np.ndarray:
-        self.k.B(x, self.p, np.ascontiguousarray(u), np.ascontiguousarray(v), self._out)
-        return self._out.copy()
-
     def B(self, x, u, v) -> np.ndarray:
         """``B(u, v)`` for real or complex ``u``, ``v`` (bilinear, not sesquilinear)."""
         return forms.bilinear(self.k, x, self.p, u, v)
 
     def C(self, x, u, v, w) -> np.ndarray:
         return forms.trilinear(self.k, x, self.p, u, v, w)
-
-    def B_matrix(self, x, v) -> np.ndarray:
-        """The matrix ``M`` with ``M u = B(u, v)`` for real ``v``: ``d(J v)/dx``. Its
-        columns for the states the Jacobian does not depend on are zero and are not
-        evaluated (:func:`nonlinear_states`)."""
-        M = np.zeros((self.n, self.n))
-        e = np.zeros(self.n)
-        for j in nonlinear_states(self.k, self.p):
-            e[j] = 1.0
-            M[:, j] = self._B(x, e, v)
-            e[j] = 0.0
-        return M
-
-    def dfdp(self, x) -> np.ndarray:
-        out = np.empty((self.n, len(self.p)))
-        self.k.dfdp(x, self.p, out)
-        return out
-
-    def speed_derivatives(self, x, v) -> tuple[np.ndarray, np.ndarray]:
-        """``df/dV`` and ``d(J v)/dV`` (``v`` real or complex) by central differences
-        in the speed (relative step 1e-6: truncation error about 1e-12 relative).
-
-        Only the speed column of the Newton matrices of the Hopf and fold systems
-        needs them; the points those systems locate are exact regardless (their
-        residuals are the generated ``f`` and ``J``), and a search then compiles only
-        ``residual``, ``jacobian``, ``B`` and ``C``: the generated ``dfdp`` and
-        ``djvdp``, the largest kernels to compile, serve the sensitivities and the
-        continuation in a parameter."""
-        h = 1e-6 * max(1.0, abs(self.V))
-        up, down = self.at_speed(self.V + h), self.at_speed(self.V - h)
-        df = (up.f(x) - down.f(x)) / (2 * h)
-        dJ = (up.J(x) - down.J(x)) / (2 * h)
-        return df, dJ @ v
-
-    def djvdp(self, x, v) -> np.ndarray:
-        """``d(J v)/dp`` for real or complex ``v``: shape (n, number of parameters)."""
-        return forms.jv_param_derivative(self.k, x, self.p, v)
 
 
 _NONLINEAR: dict[int, tuple[object, tuple[int, ...]]] = {}
@@ -227,63 +192,23 @@ def _split(z: np.ndarray, n: int):
     return z[:n], z[n:2 * n], z[2 * n:3 * n], z[3 * n], z[3 * n + 1]
 
 
-def _at(F: Forms, z: np.ndarray) -> Forms:
-    return F.at_speed(float(z[-1]))
+def _nl(F: Forms) -> np.ndarray:
+    """The states the Jacobian depends on, as the compiled code takes them."""
+    return np.array(nonlinear_states(F.k, F.p), dtype=np.int64)
 
 
-def _hopf_residual(F: Forms, z, c) -> tuple[np.ndarray, np.ndarray]:
-    """The Hopf system at ``z`` (``F`` at the speed ``z[-1]``), and the Jacobian J."""
-    x, qr, qi, w, _ = _split(z, F.n)
-    cr, ci = c.real, c.imag
-    J = F.J(x)
-    return np.concatenate([F.f(x), J @ qr + w * qi, J @ qi - w * qr,
-                           [cr @ qr + ci @ qi - 1.0, cr @ qi - ci @ qr]]), J
+def _c(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return np.ascontiguousarray(c.real, dtype=float), np.ascontiguousarray(c.imag, dtype=float)
 
 
-def _hopf_matrix(F: Forms, z, c, J) -> np.ndarray:
-    """The Jacobian of the Hopf system in ``z = (x, qr, qi, w, V)``."""
-    n = F.n
-    x, qr, qi, w, _ = _split(z, n)
-    G = np.zeros((3 * n + 2, 3 * n + 2))
-    I = np.eye(n)
-    G[:n, :n] = J
-    G[n:2 * n, :n] = F.B_matrix(x, qr)
-    G[n:2 * n, n:2 * n] = J
-    G[n:2 * n, 2 * n:3 * n] = w * I
-    G[n:2 * n, 3 * n] = qi
-    G[2 * n:3 * n, :n] = F.B_matrix(x, qi)
-    G[2 * n:3 * n, n:2 * n] = -w * I
-    G[2 * n:3 * n, 2 * n:3 * n] = J
-    G[2 * n:3 * n, 3 * n] = -qr
-    G[3 * n, n:2 * n], G[3 * n, 2 * n:3 * n] = c.real, c.imag
-    G[3 * n + 1, n:2 * n], G[3 * n + 1, 2 * n:3 * n] = -c.imag, c.real
-    df, dJq = F.speed_derivatives(x, qr + 1j * qi)
-    G[:n, -1], G[n:2 * n, -1], G[2 * n:3 * n, -1] = df, dJq.real, dJq.imag
-    return G
-
-
-def _param_columns(F: Forms, z) -> np.ndarray:
-    """The derivatives of the Hopf system in every kernel parameter (speed last)."""
-    n = F.n
-    x, qr, qi, _, _ = _split(z, n)
-    out = np.zeros((3 * n + 2, len(F.p)))
-    out[:n] = F.dfdp(x)
-    Jq = F.djvdp(x, qr + 1j * qi)
-    out[n:2 * n], out[2 * n:3 * n] = Jq.real, Jq.imag
-    return out
-
-
-def eigenvector(A: np.ndarray, lam: complex, iterations: int = 3) -> np.ndarray:
-    """The eigenvector of ``A`` for its eigenvalue nearest ``lam``, by inverse
-    iteration (a complex LU of ``A - lam I``), with ``<q, q> = 1``."""
-    n = len(A)
-    shift = A - (lam + 1e-10 * (1 + abs(lam))) * np.eye(n)
-    lu = sla.lu_factor(shift, check_finite=False)
-    q = np.ones(n, dtype=complex) / math.sqrt(n)
-    for _ in range(iterations):
-        q = sla.lu_solve(lu, q, check_finite=False)
-        q /= np.linalg.norm(q)
-    return q
+def eigenvector(F: Forms, x: np.ndarray, lam: complex, transpose: bool = False,
+                iterations: int = 3) -> np.ndarray:
+    """The eigenvector of ``J(x)`` (of its transpose if ``transpose``) for its
+    eigenvalue nearest ``lam``, by inverse iteration (a complex LU of ``A - lam I``),
+    with ``<q, q> = 1``."""
+    qr, qi = hs.run(hs.eigenvector, F.k, F.k.jacobian, np.ascontiguousarray(x, dtype=float),
+                    F.p, float(lam.real), float(lam.imag), bool(transpose), int(iterations))
+    return qr + 1j * qi
 
 
 def _phased(q: np.ndarray) -> np.ndarray:
@@ -292,21 +217,10 @@ def _phased(q: np.ndarray) -> np.ndarray:
     return q * np.exp(-1j * np.angle(q[np.argmax(np.abs(q))]))
 
 
-def _lu(G: np.ndarray):
-    try:
-        lu = sla.lu_factor(G, check_finite=True)
-    except (ValueError, sla.LinAlgError) as exc:
-        raise HopfError(f"the Hopf system is not finite or singular ({exc})") from None
-    d = np.abs(np.diag(lu[0]))
-    if np.min(d) <= 1e-14 * np.max(d):
-        raise HopfError("the Hopf system is singular (a double crossing, or a crossing "
-                        "where the equilibrium branch folds)")
-    return lu
-
-
-def _converged(F: Forms, r: np.ndarray, J: np.ndarray, dV: float) -> bool:
-    scale = max(1.0, float(np.max(np.abs(J))))
-    return abs(dV) <= SPEED_TOL and float(np.max(np.abs(r))) <= RESIDUAL_TOL * scale
+#: what the compiled Newton iterations' failures mean
+_FAILED = {hs.NOT_FINITE: "the Hopf system is not finite",
+           hs.SINGULAR: "the Hopf system is singular (a double crossing, or a crossing "
+                        "where the equilibrium branch folds)"}
 
 
 def _point(F: Forms, z: np.ndarray, iterations: int) -> HopfPoint:
@@ -326,7 +240,8 @@ def refine(F: Forms, x0: np.ndarray, lam0: complex, max_iter: int = MAX_ITER,
            q0: np.ndarray | None = None) -> HopfPoint:
     """Newton's method on the Hopf system from an equilibrium ``x0`` at the speed of
     ``F`` and an estimate ``lam0`` of the crossing eigenvalue there (and of its
-    eigenvector ``q0``; by inverse iteration if not given).
+    eigenvector ``q0``; by inverse iteration if not given), in compiled code
+    (:func:`railhunt.hopfsystem.hopf_newton`).
 
     Raises:
         HopfError: the eigenvalue is real (a divergence, not a Hopf point), the
@@ -335,22 +250,16 @@ def refine(F: Forms, x0: np.ndarray, lam0: complex, max_iter: int = MAX_ITER,
     if abs(lam0.imag) < REAL_EIGENVALUE:
         raise HopfError("the crossing eigenvalue is real (divergence): no Hopf point")
     x = np.array(x0, dtype=float)
-    q = _phased(eigenvector(F.J(x), complex(lam0.real, abs(lam0.imag))) if q0 is None
+    q = _phased(eigenvector(F, x, complex(lam0.real, abs(lam0.imag))) if q0 is None
                 else q0)
-    z = _pack(x, q, abs(lam0.imag), F.V)
-    for it in range(1, max_iter + 1):
-        Fz = _at(F, z)
-        r, J = _hopf_residual(Fz, z, q)
-        if not np.all(np.isfinite(r)):
-            raise HopfError("the Hopf system is not finite")
-        dz = -sla.lu_solve(_lu(_hopf_matrix(Fz, z, q, J)), r, check_finite=False)
-        z = z + dz
-        if _converged(Fz, r, J, dz[-1]):
-            return _point(F, z, it)
-        if not (np.isfinite(z[-1]) and z[-1] > 0 and z[3 * F.n] > 0):
-            break
-    raise HopfError(f"Newton's method on the Hopf system did not converge in {max_iter} "
-                    "iterations")
+    k = F.k
+    z, it, status = hs.run(hs.hopf_newton, k, k.residual, k.jacobian, k.B, _nl(F),
+                           _pack(x, q, abs(lam0.imag), F.V), F.p, *_c(q), int(max_iter),
+                           SPEED_TOL, RESIDUAL_TOL)
+    if status == hs.OK:
+        return _point(F, z, int(it))
+    raise HopfError(_FAILED.get(status, f"Newton's method on the Hopf system did not "
+                                        f"converge in {max_iter} iterations"))
 
 
 # --- the Hopf curve: continuation in a parameter ---------------------------------------
@@ -393,12 +302,10 @@ def follow(point: HopfPoint, j: int, target: float, scale: float,
     t_prev = Z_prev = None
     ds_prev = 0.0
     for _ in range(max_steps):
-        Fz = _at(F, z)
+        Fz = F.at_speed(float(z[-1]))
         if abs(goal - u) <= 1e-12 * max(1.0, abs(goal)):
             break
-        G = _hopf_matrix(Fz, z, c, Fz.J(z[:n]))
-        Gp = _param_columns(Fz, z)[:, j] * scale
-        t = np.append(-sla.solve(G, Gp, check_finite=False), 1.0)
+        t = _tangent(Fz, j, scale, c, z)
         t /= math.sqrt(t @ (weights * t))
         if t_prev is None:
             t *= math.copysign(1.0, (goal - u) * t[-1])
@@ -452,9 +359,7 @@ def _locate_fold(F, j, scale, c, Z0, t0, weights, ds) -> HopfCurveFold:
             hi = mid
             continue
         Fz = F.with_param(j, Z[-1] * scale).at_speed(float(Z[-2]))
-        G = _hopf_matrix(Fz, Z[:-1], c, Fz.J(Z[:F.n]))
-        Gp = _param_columns(Fz, Z[:-1])[:, j] * scale
-        t = np.append(-sla.solve(G, Gp, check_finite=False), 1.0)
+        t = _tangent(Fz, j, scale, c, Z[:-1])
         if t @ (weights * t0) < 0:
             t = -t
         if t[-1] * t0[-1] > 0:
@@ -466,53 +371,46 @@ def _locate_fold(F, j, scale, c, Z0, t0, weights, ds) -> HopfCurveFold:
     return HopfCurveFold(float(best[-1] * scale), float(best[-2] / KMH))
 
 
+def _tangent(F: Forms, j: int, scale: float, c: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """The tangent ``[-G^-1 G_pj scale, 1]`` (unnormalised) of the Hopf curve at ``z``
+    in ``(z, p_j / scale)``, ``F`` at its parameter and speed."""
+    k = F.k
+    t, status = hs.run(hs.hopf_tangent, k, k.residual, k.jacobian, k.B, k.dfdp, k.djvdp,
+                       _nl(F), np.ascontiguousarray(z), F.p, *_c(c), int(j), float(scale))
+    if status != hs.OK:
+        raise HopfError(_FAILED[hs.SINGULAR])
+    return t
+
+
 def _arclength_corrector(F, j, scale, c, Z0, t, weights, ds):
     """Newton's method on the Hopf system and the arclength condition from the
-    predictor ``Z0 + ds t``; None if it does not converge."""
-    Z = Z0 + ds * t
-    for _ in range(MAX_ITER):
-        Fz = F.with_param(j, Z[-1] * scale).at_speed(float(Z[-2]))
-        r, J = _hopf_residual(Fz, Z[:-1], c)
-        if not np.all(np.isfinite(r)):
-            return None
-        r = np.append(r, t @ (weights * (Z - Z0)) - ds)
-        M = np.zeros((len(Z), len(Z)))
-        M[:-1, :-1] = _hopf_matrix(Fz, Z[:-1], c, J)
-        M[:-1, -1] = _param_columns(Fz, Z[:-1])[:, j] * scale
-        M[-1] = weights * t
-        try:
-            dZ = -sla.lu_solve(_lu(M), r, check_finite=False)
-        except HopfError:
-            return None
-        Z = Z + dZ
-        if _converged(Fz, r[:-1], J, dZ[-2]) and abs(dZ[-1]) <= 1e-12:
-            return Z
-    return None
+    predictor ``Z0 + ds t`` (compiled: :func:`railhunt.hopfsystem.arclength_corrector`);
+    None if it does not converge."""
+    k = F.k
+    Z, status = hs.run(hs.arclength_corrector, k, k.residual, k.jacobian, k.B, k.dfdp,
+                       k.djvdp, _nl(F), F.p, int(j), float(scale), *_c(c),
+                       np.ascontiguousarray(Z0), np.ascontiguousarray(t),
+                       np.ascontiguousarray(weights), float(ds), MAX_ITER, SPEED_TOL,
+                       RESIDUAL_TOL)
+    return Z if status == hs.OK else None
 
 
 # --- criticality -------------------------------------------------------------------
 
-def adjoint(A: np.ndarray, omega: float, q: np.ndarray) -> np.ndarray:
-    """``p`` with ``A^T p = -i omega p`` and ``<p, q> = 1``."""
-    p = eigenvector(A.T, -1j * omega)
-    s = np.vdot(p, q)
-    if abs(s) < 1e-12:
-        raise HopfError("the adjoint eigenvector is orthogonal to q (a Jordan block)")
-    return p / np.conj(s)
-
-
 def lyapunov(F: Forms, x: np.ndarray, omega: float, q: np.ndarray) -> float:
-    """The first Lyapunov coefficient in the normalisation of docs/model.md (module doc)."""
-    A = F.J(x)
-    q = q / np.linalg.norm(q)
-    p = adjoint(A, omega, q)
-    qb = np.conj(q)
-    n = len(q)
-    h11 = sla.solve(A, F.B(x, q, qb), check_finite=False)
-    h20 = sla.solve(2j * omega * np.eye(n) - A, F.B(x, q, q), check_finite=False)
-    g = (np.vdot(p, F.C(x, q, q, qb)) - 2 * np.vdot(p, F.B(x, q, h11))
-         + np.vdot(p, F.B(x, qb, h20)))
-    return float(g.real / (2 * omega))
+    """The first Lyapunov coefficient in the normalisation of docs/model.md (module
+    doc), in compiled code (:func:`railhunt.hopfsystem.lyapunov`: the complex forms
+    ``B`` and ``C`` from real kernel calls, the adjoint eigenvector by inverse
+    iteration, the two solves by LU)."""
+    k = F.k
+    l1, status = hs.run(hs.lyapunov, k, k.jacobian, k.B, k.C,
+                        np.ascontiguousarray(x, dtype=float), F.p, *_c(np.asarray(q)),
+                        float(omega))
+    if status == hs.JORDAN:
+        raise HopfError("the adjoint eigenvector is orthogonal to q (a Jordan block)")
+    if status != hs.OK:
+        raise sla.LinAlgError("the Jacobian at the Hopf point is singular")
+    return float(l1)
 
 
 @dataclass(frozen=True)
@@ -563,22 +461,19 @@ def criticality(point: HopfPoint) -> Criticality:
 def speed_sensitivities(point: HopfPoint) -> np.ndarray:
     """``dV/dp_j`` (m/s per unit of each kernel parameter; the speed's own entry is
     zero) at the Hopf point, from the implicit function theorem: one solve of the
-    transposed Hopf Jacobian, ``G_z^T y = e_V``, then ``dV/dp = -y^T G_p``.
+    transposed Hopf Jacobian, ``G_z^T y = e_V``, then ``dV/dp = -y^T G_p``, with the
+    generated speed column (compiled: :func:`railhunt.hopfsystem.speed_sensitivities`).
 
     The normalisation ``c = q`` fixes only the scale and phase of ``q``, which do not
     move ``V``, and does not depend on the parameters.
     """
     F = point.forms
     q = point.q
-    z = _pack(point.x, q, point.omega, F.V)
-    G = _hopf_matrix(F, z, q, F.J(point.x))
-    columns = _param_columns(F, z)
-    G[:, -1] = columns[:, -1]  # the generated speed column: all of it exact here
-    e = np.zeros(len(z))
-    e[-1] = 1.0
-    y = sla.solve(G.T, e)
-    dV = -(y @ columns)
-    dV[-1] = 0.0
+    k = F.k
+    dV, status = hs.run(hs.speed_sensitivities, k, k.residual, k.jacobian, k.B, k.dfdp,
+                        k.djvdp, _nl(F), _pack(point.x, q, point.omega, F.V), F.p, *_c(q))
+    if status != hs.OK:
+        raise sla.LinAlgError("the Hopf system is singular at the Hopf point")
     return dV
 
 

@@ -1,0 +1,695 @@
+"""The Hopf and fold systems in compiled code: Newton's method, the first Lyapunov
+coefficient, the sensitivities' transposed solve and the continuation's corrector.
+
+:mod:`railhunt.hopf` and :mod:`railhunt.fold` state the systems and decide what the
+answers mean; this module only computes them. Every entry point takes the generated
+kernels as first-class functions (:mod:`railhunt.compiled`) and is compiled eagerly
+with an explicit signature, so it compiles once per machine and serves every
+generated module. Linear algebra is LAPACK's ``getrf`` (numba's binding of scipy's
+LAPACK, single-threaded) with the triangular solves written out; matrix-vector
+products are loops, never threaded numpy.
+
+The same source runs as plain Python on kernels that are not compiled (the tests'
+normal forms, written in numpy): :func:`run` picks the compiled or the Python version
+from the kernels it is given, so there is one algorithm, not two.
+
+Status codes returned with the results (the callers turn them into errors):
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg.lapack as lapack
+from numba import njit, types
+from numba.core.dispatcher import Dispatcher
+from numba.extending import overload, register_jitable
+from numba.np.linalg import F_INT_nptype, _LAPACK, get_blas_kind
+
+from railhunt.compiled import BILINEAR, DJVDP, F8M, F8V, JACOBIAN, RESIDUAL, TRILINEAR
+
+OK = 0
+NOT_FINITE = 1      # the residual is not finite
+SINGULAR = 2        # the Newton matrix is singular (or not finite)
+NOT_CONVERGED = 3   # no convergence in the iterations allowed
+LEFT = 4            # the iterate left the valid region (V or w not positive)
+JORDAN = 5          # the adjoint eigenvector is orthogonal to q
+
+#: a pivot below this times the largest is a singular matrix (a double crossing, or a
+#: crossing where the equilibrium branch folds)
+PIVOT_TOL = 1e-14
+
+I8V = types.int64[::1]
+C16V = types.complex128[::1]
+
+
+# --- LU factorisation: LAPACK getrf, in compiled code and in Python --------------------
+
+def lu_factor(a):
+    """The LU factorisation of a square matrix (real or complex) as ``(lut, piv,
+    info)``: ``lut`` holds L and U transposed (``lut[j, i]`` is entry ``(i, j)`` of the
+    combined factors, as LAPACK leaves them in column-major order), ``piv`` the row
+    interchanges (0-based), ``info`` LAPACK's (``> 0``: an exactly zero pivot)."""
+    fn = lapack.zgetrf if np.iscomplexobj(a) else lapack.dgetrf
+    lu, piv, info = fn(a)
+    return np.ascontiguousarray(lu.T), piv.astype(np.int64), int(info)
+
+
+@overload(lu_factor)
+def _lu_factor_compiled(a):
+    getrf = _LAPACK().numba_xxgetrf(a.dtype)
+    kind = ord(get_blas_kind(a.dtype, "lu_factor"))
+
+    def impl(a):
+        n = a.shape[0]
+        buf = np.empty((n, n), dtype=a.dtype)
+        for i in range(n):
+            for j in range(n):
+                buf[j, i] = a[i, j]
+        ipiv = np.empty(n, dtype=F_INT_nptype)
+        info = getrf(kind, n, n, buf.ctypes, n, ipiv.ctypes)
+        piv = np.empty(n, dtype=np.int64)
+        for i in range(n):
+            piv[i] = ipiv[i] - 1
+        return buf, piv, int(info)
+    return impl
+
+
+@register_jitable
+def lu_singular(lut, info):
+    """Whether a factorisation is singular: an exactly zero pivot, a non-finite one,
+    or one below ``PIVOT_TOL`` times the largest."""
+    if info != 0:
+        return True
+    n = lut.shape[0]
+    lo, hi = np.inf, 0.0
+    for i in range(n):
+        d = abs(lut[i, i])
+        if not np.isfinite(d):
+            return True
+        lo, hi = min(lo, d), max(hi, d)
+    return lo <= PIVOT_TOL * hi
+
+
+@register_jitable
+def lu_solve(lut, piv, b):
+    """``x`` with ``A x = b`` from :func:`lu_factor` of ``A`` (``b`` of the result's
+    type: complex for a complex factorisation)."""
+    n = lut.shape[0]
+    x = b.copy()
+    for i in range(n):
+        k = piv[i]
+        if k != i:
+            x[i], x[k] = x[k], x[i]
+    for k in range(n):  # L, unit lower: L[i, k] = lut[k, i]
+        xk = x[k]
+        for i in range(k + 1, n):
+            x[i] -= lut[k, i] * xk
+    for k in range(n - 1, -1, -1):  # U: U[i, k] = lut[k, i]
+        x[k] /= lut[k, k]
+        xk = x[k]
+        for i in range(k):
+            x[i] -= lut[k, i] * xk
+    return x
+
+
+@register_jitable
+def lu_solve_transposed(lut, piv, b):
+    """``y`` with ``A^T y = b`` (real) from :func:`lu_factor` of ``A = P L U``."""
+    n = lut.shape[0]
+    y = b.copy()
+    for i in range(n):  # U^T w = b: (U^T)[i, k] = lut[i, k]
+        s = y[i]
+        for k in range(i):
+            s -= lut[i, k] * y[k]
+        y[i] = s / lut[i, i]
+    for i in range(n - 1, -1, -1):  # L^T v = w
+        s = y[i]
+        for k in range(i + 1, n):
+            s -= lut[i, k] * y[k]
+        y[i] = s
+    for i in range(n - 1, -1, -1):  # y = P v
+        k = piv[i]
+        if k != i:
+            y[i], y[k] = y[k], y[i]
+    return y
+
+
+# --- small helpers -------------------------------------------------------------------
+
+@register_jitable
+def _matvec(A, v, out):
+    n, m = A.shape
+    for i in range(n):
+        s = 0.0
+        for j in range(m):
+            s += A[i, j] * v[j]
+        out[i] = s
+
+
+@register_jitable
+def _max_abs(a):
+    m = 0.0
+    for v in a.ravel():
+        if abs(v) > m:
+            m = abs(v)
+    return m
+
+
+@register_jitable
+def _all_finite(a):
+    for v in a.ravel():
+        if not np.isfinite(v):
+            return False
+    return True
+
+
+@register_jitable
+def _b_column(bilinear, x, p, j, v, out):
+    """``B(e_j, v)``."""
+    e = np.zeros(x.shape[0])
+    e[j] = 1.0
+    bilinear(x, p, e, v, out)
+
+
+@register_jitable
+def _is_zero(v):
+    for a in v:
+        if a != 0.0:
+            return False
+    return True
+
+
+@register_jitable
+def _cB(bilinear, x, p, ur, ui, vr, vi):
+    """``B(u, v)`` for complex ``u = ur + i ui``, ``v = vr + i vi`` (bilinear), as a
+    complex vector; parts that are exactly zero are not evaluated."""
+    n = x.shape[0]
+    out = np.zeros(n, dtype=np.complex128)
+    tmp = np.empty(n)
+    us = ((ur, 1.0 + 0j), (ui, 1j))
+    vs = ((vr, 1.0 + 0j), (vi, 1j))
+    for a in range(2):
+        u, fu = us[a]
+        if _is_zero(u):
+            continue
+        for b in range(2):
+            v, fv = vs[b]
+            if _is_zero(v):
+                continue
+            bilinear(x, p, u, v, tmp)
+            f = fu * fv
+            for i in range(n):
+                out[i] += f * tmp[i]
+    return out
+
+
+@register_jitable
+def _cC(trilinear, x, p, ur, ui, vr, vi, wr, wi):
+    """``C(u, v, w)`` for complex directions (trilinear), as a complex vector."""
+    n = x.shape[0]
+    out = np.zeros(n, dtype=np.complex128)
+    tmp = np.empty(n)
+    us = ((ur, 1.0 + 0j), (ui, 1j))
+    vs = ((vr, 1.0 + 0j), (vi, 1j))
+    ws = ((wr, 1.0 + 0j), (wi, 1j))
+    for a in range(2):
+        u, fu = us[a]
+        if _is_zero(u):
+            continue
+        for b in range(2):
+            v, fv = vs[b]
+            if _is_zero(v):
+                continue
+            for c in range(2):
+                w, fw = ws[c]
+                if _is_zero(w):
+                    continue
+                trilinear(x, p, u, v, w, tmp)
+                f = fu * fv * fw
+                for i in range(n):
+                    out[i] += f * tmp[i]
+    return out
+
+
+@register_jitable
+def _cdot(a, b):
+    """``<a, b> = conj(a)^T b``."""
+    s = 0j
+    for i in range(a.shape[0]):
+        s += np.conj(a[i]) * b[i]
+    return s
+
+
+@register_jitable
+def _eigvec(A, lam, transpose, iterations):
+    """The eigenvector of ``A`` (or ``A^T``) for its eigenvalue nearest ``lam``, by
+    inverse iteration from the vector of ones, with ``<q, q> = 1`` (``railhunt.hopf.
+    eigenvector``); a zero vector if the shifted matrix is exactly singular."""
+    n = A.shape[0]
+    shift = lam + 1e-10 * (1.0 + abs(lam))
+    M = np.empty((n, n), dtype=np.complex128)
+    for i in range(n):
+        for j in range(n):
+            M[i, j] = A[j, i] if transpose else A[i, j]
+        M[i, i] -= shift
+    lut, piv, info = lu_factor(M)
+    q = np.ones(n, dtype=np.complex128) / np.sqrt(n)
+    if info != 0:
+        return q * 0.0
+    for _ in range(iterations):
+        q = lu_solve(lut, piv, q)
+        q /= np.sqrt(_cdot(q, q).real)
+    return q
+
+
+# --- the Hopf system -------------------------------------------------------------------
+
+@register_jitable
+def _speed_derivatives(residual, jacobian, x, p, qr, qi, df, dJqr, dJqi):
+    """``df/dV`` and ``d(J q)/dV`` (``q = qr + i qi``) by central differences in the
+    speed, relative step 1e-6 (``railhunt.hopf.Forms.speed_derivatives``)."""
+    n = x.shape[0]
+    V = p[p.shape[0] - 1]
+    h = 1e-6 * max(1.0, abs(V))
+    up, down = p.copy(), p.copy()
+    up[up.shape[0] - 1] = V + h
+    down[down.shape[0] - 1] = V - h
+    f1, f2 = np.empty(n), np.empty(n)
+    residual(x, up, f1)
+    residual(x, down, f2)
+    J1, J2 = np.empty((n, n)), np.empty((n, n))
+    jacobian(x, up, J1)
+    jacobian(x, down, J2)
+    for i in range(n):
+        df[i] = (f1[i] - f2[i]) / (2 * h)
+        a, b = 0.0, 0.0
+        for j in range(n):
+            d = (J1[i, j] - J2[i, j]) / (2 * h)
+            a += d * qr[j]
+            b += d * qi[j]
+        dJqr[i], dJqi[i] = a, b
+
+
+@register_jitable
+def _hopf_residual(residual, jacobian, z, p, cr, ci, r, J):
+    """The Hopf system at ``z = [x, qr, qi, w, V]`` into ``r`` (``p``'s speed is
+    ``V``), the Jacobian into ``J``."""
+    n = J.shape[0]
+    x, qr, qi = z[:n].copy(), z[n:2 * n].copy(), z[2 * n:3 * n].copy()
+    w = z[3 * n]
+    f = np.empty(n)
+    residual(x, p, f)
+    jacobian(x, p, J)
+    a, b = 0.0, 0.0
+    for i in range(n):
+        r[i] = f[i]
+        s1, s2 = 0.0, 0.0
+        for j in range(n):
+            s1 += J[i, j] * qr[j]
+            s2 += J[i, j] * qi[j]
+        r[n + i] = s1 + w * qi[i]
+        r[2 * n + i] = s2 - w * qr[i]
+        a += cr[i] * qr[i] + ci[i] * qi[i]
+        b += cr[i] * qi[i] - ci[i] * qr[i]
+    r[3 * n] = a - 1.0
+    r[3 * n + 1] = b
+
+
+@register_jitable
+def _hopf_matrix(residual, jacobian, bilinear, nl, z, p, cr, ci, J, G, speed_column):
+    """The Jacobian of the Hopf system in ``z = (x, qr, qi, w, V)`` into ``G``
+    (``J`` the Jacobian at ``x``); the speed column by central differences where
+    ``speed_column``, otherwise left zero (for the caller to fill)."""
+    n = J.shape[0]
+    x, qr, qi = z[:n].copy(), z[n:2 * n].copy(), z[2 * n:3 * n].copy()
+    w = z[3 * n]
+    G[:, :] = 0.0
+    for i in range(n):
+        for j in range(n):
+            G[i, j] = J[i, j]
+            G[n + i, n + j] = J[i, j]
+            G[2 * n + i, 2 * n + j] = J[i, j]
+        G[n + i, 2 * n + i] = w
+        G[2 * n + i, n + i] = -w
+        G[n + i, 3 * n] = qi[i]
+        G[2 * n + i, 3 * n] = -qr[i]
+        G[3 * n, n + i], G[3 * n, 2 * n + i] = cr[i], ci[i]
+        G[3 * n + 1, n + i], G[3 * n + 1, 2 * n + i] = -ci[i], cr[i]
+    col = np.empty(n)
+    for j in nl:  # d(J q)/dx: the columns of the states the Jacobian depends on
+        _b_column(bilinear, x, p, j, qr, col)
+        for i in range(n):
+            G[n + i, j] = col[i]
+        _b_column(bilinear, x, p, j, qi, col)
+        for i in range(n):
+            G[2 * n + i, j] = col[i]
+    if speed_column:
+        df, dr, di = np.empty(n), np.empty(n), np.empty(n)
+        _speed_derivatives(residual, jacobian, x, p, qr, qi, df, dr, di)
+        last = 3 * n + 1
+        for i in range(n):
+            G[i, last], G[n + i, last], G[2 * n + i, last] = df[i], dr[i], di[i]
+
+
+@register_jitable
+def _param_columns(dfdp, djvdp, z, p, n, out):
+    """The derivatives of the Hopf system in every kernel parameter into ``out``
+    (shape ``(3n + 2, len(p))``)."""
+    m = p.shape[0]
+    x, qr, qi = z[:n].copy(), z[n:2 * n].copy(), z[2 * n:3 * n].copy()
+    out[:, :] = 0.0
+    tmp = np.empty((n, m))
+    dfdp(x, p, tmp)
+    out[:n] = tmp
+    if not _is_zero(qr):
+        djvdp(x, p, qr, tmp)
+        out[n:2 * n] = tmp
+    if not _is_zero(qi):
+        djvdp(x, p, qi, tmp)
+        out[2 * n:3 * n] = tmp
+
+
+@register_jitable
+def _converged(r, J, dV, speed_tol, residual_tol):
+    return abs(dV) <= speed_tol and _max_abs(r) <= residual_tol * max(1.0, _max_abs(J))
+
+
+def _hopf_newton(residual, jacobian, bilinear, nl, z0, p, cr, ci, max_iter, speed_tol,
+                 residual_tol):
+    """Newton's method on the Hopf system from ``z0 = [x, qr, qi, w, V]`` (``p`` the
+    kernel parameters; its speed is replaced by ``V``): ``(z, iterations, status)``."""
+    N = z0.shape[0]
+    n = (N - 2) // 3
+    z = z0.copy()
+    pz = p.copy()
+    r = np.empty(N)
+    J = np.empty((n, n))
+    G = np.empty((N, N))
+    for it in range(1, max_iter + 1):
+        pz[pz.shape[0] - 1] = z[N - 1]
+        _hopf_residual(residual, jacobian, z, pz, cr, ci, r, J)
+        if not _all_finite(r):
+            return z, it, NOT_FINITE
+        _hopf_matrix(residual, jacobian, bilinear, nl, z, pz, cr, ci, J, G, True)
+        if not _all_finite(G):
+            return z, it, SINGULAR
+        lut, piv, info = lu_factor(G)
+        if lu_singular(lut, info):
+            return z, it, SINGULAR
+        dz = lu_solve(lut, piv, r)
+        for i in range(N):
+            z[i] -= dz[i]
+        if _converged(r, J, dz[N - 1], speed_tol, residual_tol):
+            return z, it, OK
+        if not (np.isfinite(z[N - 1]) and z[N - 1] > 0 and z[3 * n] > 0):
+            return z, it, LEFT
+    return z, max_iter, NOT_CONVERGED
+
+
+hopf_newton = njit(types.Tuple((F8V, types.int64, types.int64))(
+    RESIDUAL, JACOBIAN, BILINEAR, I8V, F8V, F8V, F8V, F8V, types.int64, types.float64,
+    types.float64), cache=True)(_hopf_newton)
+
+
+def _eigenvector(jacobian, x, p, lam_re, lam_im, transpose, iterations):
+    """The (complex) eigenvector of ``J(x, p)`` (or its transpose) nearest
+    ``lam_re + i lam_im``, ``<q, q> = 1``, as ``(real part, imaginary part)``."""
+    n = x.shape[0]
+    A = np.empty((n, n))
+    jacobian(x, p, A)
+    q = _eigvec(A, lam_re + 1j * lam_im, transpose, iterations)
+    return np.ascontiguousarray(q.real), np.ascontiguousarray(q.imag)
+
+
+eigenvector = njit(types.UniTuple(F8V, 2)(JACOBIAN, F8V, F8V, types.float64, types.float64,
+                                          types.boolean, types.int64),
+                   cache=True)(_eigenvector)
+
+
+def _lyapunov(jacobian, bilinear, trilinear, x, p, qr, qi, w):
+    """The first Lyapunov coefficient at a Hopf point (``railhunt.hopf.lyapunov``):
+    ``(l1, status)``, status ``JORDAN`` where the adjoint eigenvector is orthogonal
+    to ``q`` and ``SINGULAR`` where ``A`` or ``2 i w I - A`` is."""
+    n = x.shape[0]
+    A = np.empty((n, n))
+    jacobian(x, p, A)
+    q = qr + 1j * qi
+    q = q / np.sqrt(_cdot(q, q).real)
+    qr, qi = np.ascontiguousarray(q.real), np.ascontiguousarray(q.imag)
+    padj = _eigvec(A, -1j * w, True, 3)
+    s = _cdot(padj, q)
+    if abs(s) < 1e-12:
+        return 0.0, JORDAN
+    padj = padj / np.conj(s)
+    lut, piv, info = lu_factor(A)
+    if info != 0:
+        return 0.0, SINGULAR
+    b11 = _cB(bilinear, x, p, qr, qi, qr, -qi)  # B(q, qb)
+    h11 = lu_solve(lut, piv, b11)
+    M = np.empty((n, n), dtype=np.complex128)
+    for i in range(n):
+        for j in range(n):
+            M[i, j] = -A[i, j]
+        M[i, i] += 2j * w
+    lut2, piv2, info2 = lu_factor(M)
+    if info2 != 0:
+        return 0.0, SINGULAR
+    h20 = lu_solve(lut2, piv2, _cB(bilinear, x, p, qr, qi, qr, qi))
+    g = (_cdot(padj, _cC(trilinear, x, p, qr, qi, qr, qi, qr, -qi))
+         - 2 * _cdot(padj, _cB(bilinear, x, p, qr, qi, np.ascontiguousarray(h11.real),
+                               np.ascontiguousarray(h11.imag)))
+         + _cdot(padj, _cB(bilinear, x, p, qr, -qi, np.ascontiguousarray(h20.real),
+                           np.ascontiguousarray(h20.imag))))
+    return g.real / (2 * w), OK
+
+
+lyapunov = njit(types.Tuple((types.float64, types.int64))(
+    JACOBIAN, BILINEAR, TRILINEAR, F8V, F8V, F8V, F8V, types.float64),
+    cache=True)(_lyapunov)
+
+
+def _speed_sensitivities(residual, jacobian, bilinear, dfdp, djvdp, nl, z, p, cr, ci):
+    """``dV/dp_j`` for every kernel parameter at the Hopf point ``z`` (``p`` at its
+    speed) by one solve of the transposed Hopf Jacobian with the generated speed
+    column (``railhunt.hopf.speed_sensitivities``): ``(dV, status)``."""
+    N = z.shape[0]
+    n = (N - 2) // 3
+    m = p.shape[0]
+    J = np.empty((n, n))
+    jacobian(z[:n].copy(), p, J)
+    G = np.empty((N, N))
+    _hopf_matrix(residual, jacobian, bilinear, nl, z, p, cr, ci, J, G, False)
+    cols = np.empty((N, m))
+    _param_columns(dfdp, djvdp, z, p, n, cols)
+    for i in range(N):
+        G[i, N - 1] = cols[i, m - 1]
+    dV = np.zeros(m)
+    if not _all_finite(G):
+        return dV, SINGULAR
+    lut, piv, info = lu_factor(G)
+    if info != 0:
+        return dV, SINGULAR
+    e = np.zeros(N)
+    e[N - 1] = 1.0
+    y = lu_solve_transposed(lut, piv, e)
+    for j in range(m - 1):
+        s = 0.0
+        for i in range(N):
+            s += y[i] * cols[i, j]
+        dV[j] = -s
+    return dV, OK
+
+
+speed_sensitivities = njit(types.Tuple((F8V, types.int64))(
+    RESIDUAL, JACOBIAN, BILINEAR, JACOBIAN, DJVDP, I8V, F8V, F8V, F8V, F8V),
+    cache=True)(_speed_sensitivities)
+
+
+# --- the Hopf curve: continuation in a parameter ---------------------------------------
+
+@register_jitable
+def _param_column(dfdp, djvdp, z, p, n, j, out):
+    """Column ``j`` of :func:`_param_columns` into ``out`` (length ``3n + 2``)."""
+    cols = np.empty((3 * n + 2, p.shape[0]))
+    _param_columns(dfdp, djvdp, z, p, n, cols)
+    for i in range(3 * n + 2):
+        out[i] = cols[i, j]
+
+
+def _hopf_tangent(residual, jacobian, bilinear, dfdp, djvdp, nl, z, p, cr, ci, j, scale):
+    """The unnormalised tangent ``[-G^-1 G_pj scale, 1]`` of the Hopf curve in
+    ``(z, p_j / scale)`` at ``z`` (``p`` at its parameter and speed): ``(t, status)``."""
+    N = z.shape[0]
+    n = (N - 2) // 3
+    J = np.empty((n, n))
+    jacobian(z[:n].copy(), p, J)
+    G = np.empty((N, N))
+    _hopf_matrix(residual, jacobian, bilinear, nl, z, p, cr, ci, J, G, True)
+    gp = np.empty(N)
+    _param_column(dfdp, djvdp, z, p, n, j, gp)
+    t = np.zeros(N + 1)
+    t[N] = 1.0
+    if not (_all_finite(G) and _all_finite(gp)):
+        return t, SINGULAR
+    lut, piv, info = lu_factor(G)
+    if info != 0:
+        return t, SINGULAR
+    s = lu_solve(lut, piv, gp)
+    for i in range(N):
+        t[i] = -s[i] * scale
+    return t, OK
+
+
+hopf_tangent = njit(types.Tuple((F8V, types.int64))(
+    RESIDUAL, JACOBIAN, BILINEAR, JACOBIAN, DJVDP, I8V, F8V, F8V, F8V, F8V, types.int64,
+    types.float64), cache=True)(_hopf_tangent)
+
+
+def _arclength_corrector(residual, jacobian, bilinear, dfdp, djvdp, nl, p, j, scale, cr, ci,
+                         Z0, t, weights, ds, max_iter, speed_tol, residual_tol):
+    """Newton's method on the Hopf system and the arclength condition
+    ``t . weights (Z - Z0) = ds`` from the predictor ``Z0 + ds t``, over
+    ``Z = [x, qr, qi, w, V, p_j / scale]``: ``(Z, status)``."""
+    M1 = Z0.shape[0]
+    N = M1 - 1
+    n = (N - 2) // 3
+    Z = np.empty(M1)
+    for i in range(M1):
+        Z[i] = Z0[i] + ds * t[i]
+    pz = p.copy()
+    r = np.empty(M1)
+    J = np.empty((n, n))
+    G = np.empty((N, N))
+    M = np.empty((M1, M1))
+    gp = np.empty(N)
+    for _ in range(max_iter):
+        pz[j] = Z[N] * scale
+        pz[pz.shape[0] - 1] = Z[N - 1]
+        z = Z[:N].copy()
+        _hopf_residual(residual, jacobian, z, pz, cr, ci, r[:N], J)
+        if not _all_finite(r[:N]):
+            return Z, NOT_FINITE
+        s = -ds
+        for i in range(M1):
+            s += t[i] * weights[i] * (Z[i] - Z0[i])
+        r[N] = s
+        _hopf_matrix(residual, jacobian, bilinear, nl, z, pz, cr, ci, J, G, True)
+        _param_column(dfdp, djvdp, z, pz, n, j, gp)
+        for a in range(N):
+            for b in range(N):
+                M[a, b] = G[a, b]
+            M[a, N] = gp[a] * scale
+        for b in range(M1):
+            M[N, b] = weights[b] * t[b]
+        if not _all_finite(M):
+            return Z, SINGULAR
+        lut, piv, info = lu_factor(M)
+        if lu_singular(lut, info):
+            return Z, SINGULAR
+        dZ = lu_solve(lut, piv, r)
+        for i in range(M1):
+            Z[i] -= dZ[i]
+        if _converged(r[:N], J, dZ[N - 1], speed_tol, residual_tol) and abs(dZ[N]) <= 1e-12:
+            return Z, OK
+    return Z, NOT_CONVERGED
+
+
+arclength_corrector = njit(types.Tuple((F8V, types.int64))(
+    RESIDUAL, JACOBIAN, BILINEAR, JACOBIAN, DJVDP, I8V, F8V, types.int64, types.float64,
+    F8V, F8V, F8V, F8V, F8V, types.float64, types.int64, types.float64, types.float64),
+    cache=True)(_arclength_corrector)
+
+
+# --- the fold system -------------------------------------------------------------------
+
+def _fold_newton(residual, jacobian, bilinear, nl, x0, v0, p, max_iter, speed_tol):
+    """Newton's method on the fold system (``railhunt.fold``) from the coordinates of
+    ``x0`` (rates zero), the null vector estimate ``v0`` (also the normalisation) and
+    the speed of ``p``: ``(x, V, status)``."""
+    n = x0.shape[0]
+    m = n // 2
+    x = x0.copy()
+    for i in range(m, n):
+        x[i] = 0.0
+    v = v0.copy()
+    c = v0.copy()
+    pz = p.copy()
+    V = p[p.shape[0] - 1]
+    J = np.empty((n, n))
+    f = np.empty(n)
+    full_v = np.zeros(n)
+    zero = np.zeros(n)
+    r = np.empty(2 * m + 1)
+    K = np.empty((2 * m + 1, 2 * m + 1))
+    col = np.empty(n)
+    df, dJv, unused = np.empty(n), np.empty(n), np.empty(n)
+    for _ in range(max_iter):
+        pz[pz.shape[0] - 1] = V
+        residual(x, pz, f)
+        jacobian(x, pz, J)
+        for i in range(m):
+            full_v[i] = v[i]
+        cv = 0.0
+        for i in range(m):
+            s = 0.0
+            for k in range(m):
+                s += J[m + i, k] * v[k]
+            r[i] = f[m + i]
+            r[m + i] = s
+            cv += c[i] * v[i]
+        r[2 * m] = cv - 1.0
+        if not _all_finite(r):
+            return x, V, NOT_FINITE
+        K[:, :] = 0.0
+        _speed_derivatives(residual, jacobian, x, pz, full_v, zero, df, dJv, unused)
+        for i in range(m):
+            for k in range(m):
+                K[i, k] = J[m + i, k]
+                K[m + i, m + k] = J[m + i, k]
+            K[i, 2 * m] = df[m + i]
+            K[m + i, 2 * m] = dJv[m + i]
+            K[2 * m, m + i] = c[i]
+        for k in nl:
+            if k < m:
+                _b_column(bilinear, x, pz, k, full_v, col)
+                for i in range(m):
+                    K[m + i, k] = col[m + i]
+        if not _all_finite(K):
+            return x, V, SINGULAR
+        lut, piv, info = lu_factor(K)
+        if info != 0:
+            return x, V, SINGULAR
+        d = lu_solve(lut, piv, r)
+        dmax, xmax = 0.0, 0.0
+        for i in range(m):
+            x[i] -= d[i]
+            v[i] -= d[m + i]
+            dmax = max(dmax, abs(d[i]))
+            xmax = max(xmax, abs(x[i]))
+        V -= d[2 * m]
+        if not (np.isfinite(V) and V > 0):
+            break
+        if abs(d[2 * m]) <= speed_tol and dmax <= 1e-12 * max(1.0, xmax):
+            return x, V, OK
+    return x, V, NOT_CONVERGED
+
+
+fold_newton = njit(types.Tuple((F8V, types.float64, types.int64))(
+    RESIDUAL, JACOBIAN, BILINEAR, I8V, F8V, F8V, F8V, types.int64, types.float64),
+    cache=True)(_fold_newton)
+
+
+# --- choosing the compiled or the Python version ----------------------------------------
+
+def compiled(k) -> bool:
+    """Whether the kernels of ``k`` are numba functions (the generated ones are)."""
+    return isinstance(k.residual, Dispatcher)
+
+
+def run(fn, k, *args):
+    """``fn`` (one of this module's compiled entry points) on the kernels of ``k``:
+    compiled for compiled kernels, its Python source otherwise. The arrays of
+    ``args`` are made C-contiguous float64 (int64 for index arrays) here."""
+    if compiled(k):
+        return fn(*args)
+    return fn.py_func(*args)
