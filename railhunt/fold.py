@@ -52,7 +52,7 @@ def fold_point(F: Forms, x0: np.ndarray, max_iter: int = MAX_ITER
     v /= np.linalg.norm(v)
     k = F.k
     nl = np.array(nonlinear_states(k, F.p), dtype=np.int64)
-    x, V, status = hs.run(hs.fold_newton, k, k.residual, k.jacobian, k.B, nl, x,
+    x, V, status = hs.run(hs.fold_newton, k, ("residual", "jacobian", "B"), nl, x,
                           np.ascontiguousarray(v), F.p, int(max_iter), SPEED_TOL)
     if status == hs.OK:
         return float(V) / KMH, x

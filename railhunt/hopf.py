@@ -206,7 +206,7 @@ def eigenvector(F: Forms, x: np.ndarray, lam: complex, transpose: bool = False,
     """The eigenvector of ``J(x)`` (of its transpose if ``transpose``) for its
     eigenvalue nearest ``lam``, by inverse iteration (a complex LU of ``A - lam I``),
     with ``<q, q> = 1``."""
-    qr, qi = hs.run(hs.eigenvector, F.k, F.k.jacobian, np.ascontiguousarray(x, dtype=float),
+    qr, qi = hs.run(hs.eigenvector, F.k, ("jacobian",), np.ascontiguousarray(x, dtype=float),
                     F.p, float(lam.real), float(lam.imag), bool(transpose), int(iterations))
     return qr + 1j * qi
 
@@ -253,7 +253,7 @@ def refine(F: Forms, x0: np.ndarray, lam0: complex, max_iter: int = MAX_ITER,
     q = _phased(eigenvector(F, x, complex(lam0.real, abs(lam0.imag))) if q0 is None
                 else q0)
     k = F.k
-    z, it, status = hs.run(hs.hopf_newton, k, k.residual, k.jacobian, k.B, _nl(F),
+    z, it, status = hs.run(hs.hopf_newton, k, ("residual", "jacobian", "B"), _nl(F),
                            _pack(x, q, abs(lam0.imag), F.V), F.p, *_c(q), int(max_iter),
                            SPEED_TOL, RESIDUAL_TOL)
     if status == hs.OK:
@@ -371,12 +371,15 @@ def _locate_fold(F, j, scale, c, Z0, t0, weights, ds) -> HopfCurveFold:
     return HopfCurveFold(float(best[-1] * scale), float(best[-2] / KMH))
 
 
+#: the kernels of the continuation and the sensitivities
+_CONTINUATION = ("residual", "jacobian", "B", "dfdp", "djvdp")
+
+
 def _tangent(F: Forms, j: int, scale: float, c: np.ndarray, z: np.ndarray) -> np.ndarray:
     """The tangent ``[-G^-1 G_pj scale, 1]`` (unnormalised) of the Hopf curve at ``z``
     in ``(z, p_j / scale)``, ``F`` at its parameter and speed."""
     k = F.k
-    t, status = hs.run(hs.hopf_tangent, k, k.residual, k.jacobian, k.B, k.dfdp, k.djvdp,
-                       _nl(F), np.ascontiguousarray(z), F.p, *_c(c), int(j), float(scale))
+    t, status = hs.run(hs.hopf_tangent, k, _CONTINUATION, _nl(F), np.ascontiguousarray(z), F.p, *_c(c), int(j), float(scale))
     if status != hs.OK:
         raise HopfError(_FAILED[hs.SINGULAR])
     return t
@@ -387,8 +390,7 @@ def _arclength_corrector(F, j, scale, c, Z0, t, weights, ds):
     predictor ``Z0 + ds t`` (compiled: :func:`railhunt.hopfsystem.arclength_corrector`);
     None if it does not converge."""
     k = F.k
-    Z, status = hs.run(hs.arclength_corrector, k, k.residual, k.jacobian, k.B, k.dfdp,
-                       k.djvdp, _nl(F), F.p, int(j), float(scale), *_c(c),
+    Z, status = hs.run(hs.arclength_corrector, k, _CONTINUATION, _nl(F), F.p, int(j), float(scale), *_c(c),
                        np.ascontiguousarray(Z0), np.ascontiguousarray(t),
                        np.ascontiguousarray(weights), float(ds), MAX_ITER, SPEED_TOL,
                        RESIDUAL_TOL)
@@ -403,7 +405,7 @@ def lyapunov(F: Forms, x: np.ndarray, omega: float, q: np.ndarray) -> float:
     ``B`` and ``C`` from real kernel calls, the adjoint eigenvector by inverse
     iteration, the two solves by LU)."""
     k = F.k
-    l1, status = hs.run(hs.lyapunov, k, k.jacobian, k.B, k.C,
+    l1, status = hs.run(hs.lyapunov, k, ("jacobian", "B", "C"),
                         np.ascontiguousarray(x, dtype=float), F.p, *_c(np.asarray(q)),
                         float(omega))
     if status == hs.JORDAN:
@@ -470,8 +472,7 @@ def speed_sensitivities(point: HopfPoint) -> np.ndarray:
     F = point.forms
     q = point.q
     k = F.k
-    dV, status = hs.run(hs.speed_sensitivities, k, k.residual, k.jacobian, k.B, k.dfdp,
-                        k.djvdp, _nl(F), _pack(point.x, q, point.omega, F.V), F.p, *_c(q))
+    dV, status = hs.run(hs.speed_sensitivities, k, _CONTINUATION, _nl(F), _pack(point.x, q, point.omega, F.V), F.p, *_c(q))
     if status != hs.OK:
         raise sla.LinAlgError("the Hopf system is singular at the Hopf point")
     return dV

@@ -22,7 +22,9 @@ import numpy as np
 import scipy.linalg.lapack as lapack
 from numba import njit, types
 from numba.core.dispatcher import Dispatcher
-from numba.extending import overload, register_jitable
+from numba.core import cgutils
+from numba.experimental.function_type import _get_jit_address, _get_wrapper_address
+from numba.extending import intrinsic, overload, register_jitable
 from numba.np.linalg import F_INT_nptype, _LAPACK, get_blas_kind
 
 from railhunt.compiled import BILINEAR, DJVDP, F8M, F8V, JACOBIAN, RESIDUAL, TRILINEAR
@@ -132,6 +134,49 @@ def lu_solve_transposed(lut, piv, b):
         if k != i:
             y[i], y[k] = y[k], y[i]
     return y
+
+
+# --- the kernels: passed as addresses, called as first-class functions ----------------
+#
+# Passing a numba dispatcher (or any first-class function object) into a compiled
+# function costs 10 to 60 us per kernel and call in unboxing (numba 0.68, measured:
+# 185 us for three kernels), more than a Newton iteration. The entry points take the
+# kernels' compiled addresses as one int64 array instead (:func:`kernels_of`, found once
+# per model) and turn each into its function type (railhunt.compiled) in compiled code.
+
+_FTYPES = (RESIDUAL, JACOBIAN, BILINEAR, TRILINEAR, JACOBIAN, DJVDP)
+
+
+def _function_cast(ftype):
+    @intrinsic
+    def cast(typingctx, c_addr, jit_addr):
+        def codegen(context, builder, signature, args):
+            sfunc = cgutils.create_struct_proxy(ftype)(context, builder)
+            voidptr = context.get_value_type(types.voidptr)
+            sfunc.c_addr = builder.inttoptr(args[0], voidptr)
+            sfunc.py_addr = cgutils.get_null_value(voidptr)
+            sfunc.jit_addr = builder.inttoptr(args[1], voidptr)
+            return sfunc._getvalue()
+        return ftype(types.int64, types.int64), codegen
+    return cast
+
+
+def _accessor(i: int):
+    cast = _function_cast(_FTYPES[i])
+
+    def get(kern):
+        """Kernel ``i`` of the kernels ``kern`` (Python: a tuple of callables)."""
+        return kern[i]
+
+    @overload(get)
+    def _get_compiled(kern):
+        def impl(kern):
+            return cast(kern[2 * i], kern[2 * i + 1])
+        return impl
+    return get
+
+
+_residual, _jacobian, _bilinear, _trilinear, _dfdp, _djvdp = (_accessor(i) for i in range(6))
 
 
 # --- small helpers -------------------------------------------------------------------
@@ -374,10 +419,10 @@ def _converged(r, J, dV, speed_tol, residual_tol):
     return abs(dV) <= speed_tol and _max_abs(r) <= residual_tol * max(1.0, _max_abs(J))
 
 
-def _hopf_newton(residual, jacobian, bilinear, nl, z0, p, cr, ci, max_iter, speed_tol,
-                 residual_tol):
+def _hopf_newton(kern, nl, z0, p, cr, ci, max_iter, speed_tol, residual_tol):
     """Newton's method on the Hopf system from ``z0 = [x, qr, qi, w, V]`` (``p`` the
     kernel parameters; its speed is replaced by ``V``): ``(z, iterations, status)``."""
+    residual, jacobian, bilinear = _residual(kern), _jacobian(kern), _bilinear(kern)
     N = z0.shape[0]
     n = (N - 2) // 3
     z = z0.copy()
@@ -407,29 +452,30 @@ def _hopf_newton(residual, jacobian, bilinear, nl, z0, p, cr, ci, max_iter, spee
 
 
 hopf_newton = njit(types.Tuple((F8V, types.int64, types.int64))(
-    RESIDUAL, JACOBIAN, BILINEAR, I8V, F8V, F8V, F8V, F8V, types.int64, types.float64,
-    types.float64), cache=True)(_hopf_newton)
+    I8V, I8V, F8V, F8V, F8V, F8V, types.int64, types.float64, types.float64),
+    cache=True)(_hopf_newton)
 
 
-def _eigenvector(jacobian, x, p, lam_re, lam_im, transpose, iterations):
+def _eigenvector(kern, x, p, lam_re, lam_im, transpose, iterations):
     """The (complex) eigenvector of ``J(x, p)`` (or its transpose) nearest
     ``lam_re + i lam_im``, ``<q, q> = 1``, as ``(real part, imaginary part)``."""
     n = x.shape[0]
     A = np.empty((n, n))
-    jacobian(x, p, A)
+    _jacobian(kern)(x, p, A)
     q = _eigvec(A, lam_re + 1j * lam_im, transpose, iterations)
     return np.ascontiguousarray(q.real), np.ascontiguousarray(q.imag)
 
 
-eigenvector = njit(types.UniTuple(F8V, 2)(JACOBIAN, F8V, F8V, types.float64, types.float64,
+eigenvector = njit(types.UniTuple(F8V, 2)(I8V, F8V, F8V, types.float64, types.float64,
                                           types.boolean, types.int64),
                    cache=True)(_eigenvector)
 
 
-def _lyapunov(jacobian, bilinear, trilinear, x, p, qr, qi, w):
+def _lyapunov(kern, x, p, qr, qi, w):
     """The first Lyapunov coefficient at a Hopf point (``railhunt.hopf.lyapunov``):
     ``(l1, status)``, status ``JORDAN`` where the adjoint eigenvector is orthogonal
     to ``q`` and ``SINGULAR`` where ``A`` or ``2 i w I - A`` is."""
+    jacobian, bilinear, trilinear = _jacobian(kern), _bilinear(kern), _trilinear(kern)
     n = x.shape[0]
     A = np.empty((n, n))
     jacobian(x, p, A)
@@ -464,14 +510,16 @@ def _lyapunov(jacobian, bilinear, trilinear, x, p, qr, qi, w):
 
 
 lyapunov = njit(types.Tuple((types.float64, types.int64))(
-    JACOBIAN, BILINEAR, TRILINEAR, F8V, F8V, F8V, F8V, types.float64),
+    I8V, F8V, F8V, F8V, F8V, types.float64),
     cache=True)(_lyapunov)
 
 
-def _speed_sensitivities(residual, jacobian, bilinear, dfdp, djvdp, nl, z, p, cr, ci):
+def _speed_sensitivities(kern, nl, z, p, cr, ci):
     """``dV/dp_j`` for every kernel parameter at the Hopf point ``z`` (``p`` at its
     speed) by one solve of the transposed Hopf Jacobian with the generated speed
     column (``railhunt.hopf.speed_sensitivities``): ``(dV, status)``."""
+    residual, jacobian, bilinear = _residual(kern), _jacobian(kern), _bilinear(kern)
+    dfdp, djvdp = _dfdp(kern), _djvdp(kern)
     N = z.shape[0]
     n = (N - 2) // 3
     m = p.shape[0]
@@ -501,7 +549,7 @@ def _speed_sensitivities(residual, jacobian, bilinear, dfdp, djvdp, nl, z, p, cr
 
 
 speed_sensitivities = njit(types.Tuple((F8V, types.int64))(
-    RESIDUAL, JACOBIAN, BILINEAR, JACOBIAN, DJVDP, I8V, F8V, F8V, F8V, F8V),
+    I8V, I8V, F8V, F8V, F8V, F8V),
     cache=True)(_speed_sensitivities)
 
 
@@ -516,9 +564,11 @@ def _param_column(dfdp, djvdp, z, p, n, j, out):
         out[i] = cols[i, j]
 
 
-def _hopf_tangent(residual, jacobian, bilinear, dfdp, djvdp, nl, z, p, cr, ci, j, scale):
+def _hopf_tangent(kern, nl, z, p, cr, ci, j, scale):
     """The unnormalised tangent ``[-G^-1 G_pj scale, 1]`` of the Hopf curve in
     ``(z, p_j / scale)`` at ``z`` (``p`` at its parameter and speed): ``(t, status)``."""
+    residual, jacobian, bilinear = _residual(kern), _jacobian(kern), _bilinear(kern)
+    dfdp, djvdp = _dfdp(kern), _djvdp(kern)
     N = z.shape[0]
     n = (N - 2) // 3
     J = np.empty((n, n))
@@ -541,15 +591,17 @@ def _hopf_tangent(residual, jacobian, bilinear, dfdp, djvdp, nl, z, p, cr, ci, j
 
 
 hopf_tangent = njit(types.Tuple((F8V, types.int64))(
-    RESIDUAL, JACOBIAN, BILINEAR, JACOBIAN, DJVDP, I8V, F8V, F8V, F8V, F8V, types.int64,
+    I8V, I8V, F8V, F8V, F8V, F8V, types.int64,
     types.float64), cache=True)(_hopf_tangent)
 
 
-def _arclength_corrector(residual, jacobian, bilinear, dfdp, djvdp, nl, p, j, scale, cr, ci,
-                         Z0, t, weights, ds, max_iter, speed_tol, residual_tol):
+def _arclength_corrector(kern, nl, p, j, scale, cr, ci, Z0, t, weights, ds, max_iter,
+                         speed_tol, residual_tol):
     """Newton's method on the Hopf system and the arclength condition
     ``t . weights (Z - Z0) = ds`` from the predictor ``Z0 + ds t``, over
     ``Z = [x, qr, qi, w, V, p_j / scale]``: ``(Z, status)``."""
+    residual, jacobian, bilinear = _residual(kern), _jacobian(kern), _bilinear(kern)
+    dfdp, djvdp = _dfdp(kern), _djvdp(kern)
     M1 = Z0.shape[0]
     N = M1 - 1
     n = (N - 2) // 3
@@ -595,17 +647,18 @@ def _arclength_corrector(residual, jacobian, bilinear, dfdp, djvdp, nl, p, j, sc
 
 
 arclength_corrector = njit(types.Tuple((F8V, types.int64))(
-    RESIDUAL, JACOBIAN, BILINEAR, JACOBIAN, DJVDP, I8V, F8V, types.int64, types.float64,
+    I8V, I8V, F8V, types.int64, types.float64,
     F8V, F8V, F8V, F8V, F8V, types.float64, types.int64, types.float64, types.float64),
     cache=True)(_arclength_corrector)
 
 
 # --- the fold system -------------------------------------------------------------------
 
-def _fold_newton(residual, jacobian, bilinear, nl, x0, v0, p, max_iter, speed_tol):
+def _fold_newton(kern, nl, x0, v0, p, max_iter, speed_tol):
     """Newton's method on the fold system (``railhunt.fold``) from the coordinates of
     ``x0`` (rates zero), the null vector estimate ``v0`` (also the normalisation) and
     the speed of ``p``: ``(x, V, status)``."""
+    residual, jacobian, bilinear = _residual(kern), _jacobian(kern), _bilinear(kern)
     n = x0.shape[0]
     m = n // 2
     x = x0.copy()
@@ -675,7 +728,7 @@ def _fold_newton(residual, jacobian, bilinear, nl, x0, v0, p, max_iter, speed_to
 
 
 fold_newton = njit(types.Tuple((F8V, types.float64, types.int64))(
-    RESIDUAL, JACOBIAN, BILINEAR, I8V, F8V, F8V, F8V, types.int64, types.float64),
+    I8V, I8V, F8V, F8V, F8V, types.int64, types.float64),
     cache=True)(_fold_newton)
 
 
@@ -686,10 +739,36 @@ def compiled(k) -> bool:
     return isinstance(k.residual, Dispatcher)
 
 
-def run(fn, k, *args):
-    """``fn`` (one of this module's compiled entry points) on the kernels of ``k``:
-    compiled for compiled kernels, its Python source otherwise. The arrays of
-    ``args`` are made C-contiguous float64 (int64 for index arrays) here."""
-    if compiled(k):
-        return fn(*args)
-    return fn.py_func(*args)
+_KINDS = ("residual", "jacobian", "B", "C", "dfdp", "djvdp")
+_ADDRESSES: dict[int, tuple[object, np.ndarray]] = {}
+
+
+def kernels_of(k, kinds: tuple[str, ...]):
+    """The kernels ``kinds`` of ``k`` as this module's entry points take them: for
+    compiled kernels an int64 array of the addresses of each one's compiled code (two
+    per kernel, in the order of ``_KINDS``; zero where not asked for, so a kernel no
+    entry point needs is never compiled); for Python kernels a tuple of them."""
+    if not compiled(k):
+        return tuple(getattr(k, name, None) for name in _KINDS)
+    cached = _ADDRESSES.get(id(k))
+    if cached is None or cached[0] is not k:
+        cached = (k, np.zeros(2 * len(_KINDS), dtype=np.int64))
+        _ADDRESSES[id(k)] = cached
+    addr = cached[1]
+    for name in kinds:
+        i = _KINDS.index(name)
+        if addr[2 * i] == 0:
+            sig = _FTYPES[i].signature
+            fn = getattr(k, name)
+            addr[2 * i] = _get_wrapper_address(fn, sig)
+            addr[2 * i + 1] = _get_jit_address(fn, sig)
+    return addr
+
+
+def run(fn, k, kinds: tuple[str, ...], *args):
+    """``fn`` (one of this module's compiled entry points) on the kernels ``kinds``
+    of ``k``: compiled for compiled kernels, its Python source otherwise."""
+    kern = kernels_of(k, kinds)
+    if isinstance(kern, tuple):
+        return fn.py_func(kern, *args)
+    return fn(kern, *args)
