@@ -74,6 +74,7 @@ class _Tracer:
         self._speeds: list[float] = []
         self._known: list[tuple[int, Equilibrium]] = []
         self.margins: dict[float, float] = {}  # Brent's method starts from known ends
+        self.frequencies: dict[float, float] = {}  # Hz, of the rightmost eigenvalue
         self.first_flagged: dict[str, float] = {}  # lowest solved speed with each flag
         self.throughout: set[str] | None = None  # flags of every equilibrium solved
         self.evaluations = 0
@@ -137,7 +138,7 @@ class _Tracer:
         """(largest real part, its frequency in Hz) at the equilibrium ``eq``."""
         self.evaluations += 1
         m, freq = rightmost(self.ws, eq, self.params.vector(v * KMH))
-        self.margins[v] = m
+        self.margins[v], self.frequencies[v] = m, freq
         return m, freq
 
     def margin_at(self, v: float) -> float:
@@ -159,6 +160,9 @@ class _Tracer:
         """The crossing in ``[a, b]``: bracketed to ``BRACKET_TOL`` by Brent's method,
         refined on the Hopf system, with its criticality; where it is not a Hopf point
         or Newton's method fails, the speed bracketed to ``XTOL``."""
+        cross = hopf.from_bracket(self, a, b)
+        if cross is not None:
+            return cross
         v = self.crossing(a, b, BRACKET_TOL)
         eq = self.solve(v)
         p = self.params.vector(v * KMH)

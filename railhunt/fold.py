@@ -29,6 +29,21 @@ class FoldError(HopfError):
     """The fold system could not be solved."""
 
 
+def _null_vector(F: Forms, x: np.ndarray) -> np.ndarray:
+    """The eigenvector of the real eigenvalue of ``J_qq`` nearest zero (near a fold it
+    tends to zero as the square root of the distance), by a full eigen-analysis: where
+    inverse iteration does not give it (a complex pair is nearer zero)."""
+    m = F.n // 2
+    x = x.copy()
+    x[m:] = 0.0
+    lam, vecs = sla.eig(F.J(x)[m:, :m], check_finite=False)
+    real = np.flatnonzero(np.abs(lam.imag) <= 1e-9 * (1.0 + np.abs(lam)))
+    if real.size == 0:
+        raise FoldError("the coordinates' Jacobian has no real eigenvalue: no fold near")
+    v = np.real(vecs[:, real[np.argmin(np.abs(lam[real]))]])
+    return np.ascontiguousarray(v / np.linalg.norm(v))
+
+
 def fold_point(F: Forms, x0: np.ndarray, max_iter: int = MAX_ITER
                ) -> tuple[float, np.ndarray]:
     """The fold of the equilibrium branch near the equilibrium ``x0`` at the speed of
@@ -37,23 +52,16 @@ def fold_point(F: Forms, x0: np.ndarray, max_iter: int = MAX_ITER
     Raises:
         FoldError: Newton's method did not converge (no fold near ``x0``).
     """
-    n = F.n
-    m = n // 2
-    x = np.array(x0, dtype=float)
-    x[m:] = 0.0
-    J = F.J(x)
-    # the null vector's estimate: the eigenvector of the real eigenvalue of J_qq
-    # nearest zero (near a fold it tends to zero as the square root of the distance)
-    lam, vecs = sla.eig(J[m:, :m], check_finite=False)
-    real = np.flatnonzero(np.abs(lam.imag) <= 1e-9 * (1.0 + np.abs(lam)))
-    if real.size == 0:
-        raise FoldError("the coordinates' Jacobian has no real eigenvalue: no fold near")
-    v = np.real(vecs[:, real[np.argmin(np.abs(lam[real]))]])
-    v /= np.linalg.norm(v)
     k = F.k
     nl = np.array(nonlinear_states(k, F.p), dtype=np.int64)
-    x, V, status = hs.run(hs.fold_newton, k, ("residual", "jacobian", "B"), nl, x,
-                          np.ascontiguousarray(v), F.p, int(max_iter), SPEED_TOL)
+    x = np.array(x0, dtype=float)
+    kinds = ("residual", "jacobian", "B")
+    args = (int(max_iter), SPEED_TOL)
+    x_new, V, status = hs.run(hs.fold_newton, k, kinds, nl, x, np.zeros(0), F.p, *args)
+    if status == hs.NO_ESTIMATE:
+        x_new, V, status = hs.run(hs.fold_newton, k, kinds, nl, x, _null_vector(F, x), F.p,
+                                  *args)
+    x = x_new
     if status == hs.OK:
         return float(V) / KMH, x
     if status == hs.SINGULAR:

@@ -547,6 +547,47 @@ def analyse(k, p: np.ndarray, x: np.ndarray, lam: complex, bracket_kmh: float) -
     return crossing_at(point)
 
 
+#: km/h: a bracket of the march at most this wide starts Newton's method on the Hopf
+#: system directly (twice the march's smallest step); a wider one is narrowed first
+DIRECT_BRACKET = 2.0
+
+
+def from_bracket(tr, a: float, b: float) -> Crossing | None:
+    """The crossing in the march's bracket ``[a, b]`` by Newton's method on the Hopf
+    system started from the bracket itself, with no further equilibrium or eigenvalue:
+    speed, state and frequency interpolated linearly between its ends to where the
+    margin vanishes. None (the caller narrows the bracket by Brent's method first, as
+    for any wider one) where the bracket is wider than ``DIRECT_BRACKET``, the
+    rightmost eigenvalue is not one oscillating mode at both ends (a frequency jump,
+    or a real eigenvalue), Newton's method fails, or its Hopf point lies outside the
+    bracket or at another frequency than the bracket's.
+
+    Args:
+        tr: the march's tracer (:class:`railhunt.critical._Tracer`): its margins,
+            frequencies and equilibria at ``a`` and ``b``.
+    """
+    if b - a > DIRECT_BRACKET or a not in tr.frequencies or b not in tr.frequencies:
+        return None
+    eq_a, eq_b = tr.equilibrium_at(a), tr.equilibrium_at(b)
+    if eq_a is None or eq_b is None:
+        return None
+    ma, mb = tr.margins[a], tr.margins[b]
+    wa, wb = 2 * math.pi * tr.frequencies[a], 2 * math.pi * tr.frequencies[b]
+    if (ma > 0) == (mb > 0) or min(wa, wb) < REAL_EIGENVALUE or abs(wa - wb) > 0.1 * max(wa,
+                                                                                          wb):
+        return None
+    theta = ma / (ma - mb)
+    w = wa + theta * (wb - wa)
+    p = tr.params.vector((a + theta * (b - a)) * KMH)
+    try:
+        point = refine(Forms(tr.ws.k, p), eq_a.x + theta * (eq_b.x - eq_a.x), complex(0.0, w))
+    except HopfError:
+        return None
+    if not (a <= point.speed_kmh <= b and abs(point.omega - w) <= 0.1 * w):
+        return None
+    return crossing_at(point)
+
+
 def crossing_at(point: HopfPoint) -> Crossing:
     """The crossing a Hopf point is, with its criticality."""
     crit = criticality(point)

@@ -35,6 +35,7 @@ SINGULAR = 2        # the Newton matrix is singular (or not finite)
 NOT_CONVERGED = 3   # no convergence in the iterations allowed
 LEFT = 4            # the iterate left the valid region (V or w not positive)
 JORDAN = 5          # the adjoint eigenvector is orthogonal to q
+NO_ESTIMATE = 6     # no real eigenvector of J_qq nearest zero to start the fold from
 
 #: a pivot below this times the largest is a singular matrix (a double crossing, or a
 #: crossing where the equilibrium branch folds)
@@ -415,6 +416,52 @@ def _param_columns(dfdp, djvdp, z, p, n, out):
 
 
 @register_jitable
+def _block_solve(M, r, n, nl, e):
+    """``d`` with ``M d = r`` for a Newton matrix of the Hopf system (bordered or not),
+    by block elimination: its first ``n`` rows are ``[J, 0, C]`` with ``J`` the
+    Jacobian and ``C`` its last ``e`` columns (the speed, and the parameter of the
+    continuation), and its other rows depend on the state only through the columns
+    ``nl`` (``B(., q)``: the states the Jacobian depends on). One LU of ``J`` (n) and one
+    of the rest (``2n + 2`` or ``2n + 3``) instead of one of the whole: about a third
+    of the work. ``(d, singular)``."""
+    N = M.shape[0]
+    R = N - n
+    d = np.zeros(N)
+    J = M[:n, :n].copy()
+    lut, piv, info = lu_factor(J)
+    if lu_singular(lut, info):
+        return d, True
+    a = lu_solve(lut, piv, r[:n].copy())
+    cols = np.empty((e, n))
+    for k in range(e):
+        cols[k] = lu_solve(lut, piv, M[:n, N - e + k].copy())
+    H = M[n:, n:].copy()
+    rhs = r[n:].copy()
+    for i in range(R):
+        s = 0.0
+        for j in nl:
+            s += M[n + i, j] * a[j]
+        rhs[i] -= s
+        for k in range(e):
+            s = 0.0
+            for j in nl:
+                s += M[n + i, j] * cols[k, j]
+            H[i, R - e + k] -= s
+    lut2, piv2, info2 = lu_factor(H)
+    if lu_singular(lut2, info2):
+        return d, True
+    y = lu_solve(lut2, piv2, rhs)
+    for i in range(R):
+        d[n + i] = y[i]
+    for j in range(n):
+        s = a[j]
+        for k in range(e):
+            s -= cols[k, j] * y[R - e + k]
+        d[j] = s
+    return d, False
+
+
+@register_jitable
 def _converged(r, J, dV, speed_tol, residual_tol):
     return abs(dV) <= speed_tol and _max_abs(r) <= residual_tol * max(1.0, _max_abs(J))
 
@@ -438,10 +485,9 @@ def _hopf_newton(kern, nl, z0, p, cr, ci, max_iter, speed_tol, residual_tol):
         _hopf_matrix(residual, jacobian, bilinear, nl, z, pz, cr, ci, J, G, True)
         if not _all_finite(G):
             return z, it, SINGULAR
-        lut, piv, info = lu_factor(G)
-        if lu_singular(lut, info):
+        dz, singular = _block_solve(G, r, n, nl, 1)
+        if singular:
             return z, it, SINGULAR
-        dz = lu_solve(lut, piv, r)
         for i in range(N):
             z[i] -= dz[i]
         if _converged(r, J, dz[N - 1], speed_tol, residual_tol):
@@ -635,10 +681,9 @@ def _arclength_corrector(kern, nl, p, j, scale, cr, ci, Z0, t, weights, ds, max_
             M[N, b] = weights[b] * t[b]
         if not _all_finite(M):
             return Z, SINGULAR
-        lut, piv, info = lu_factor(M)
-        if lu_singular(lut, info):
+        dZ, singular = _block_solve(M, r, n, nl, 2)
+        if singular:
             return Z, SINGULAR
-        dZ = lu_solve(lut, piv, r)
         for i in range(M1):
             Z[i] -= dZ[i]
         if _converged(r[:N], J, dZ[N - 1], speed_tol, residual_tol) and abs(dZ[N]) <= 1e-12:
@@ -654,21 +699,53 @@ arclength_corrector = njit(types.Tuple((F8V, types.int64))(
 
 # --- the fold system -------------------------------------------------------------------
 
+@register_jitable
+def _null_estimate(K):
+    """The eigenvector of ``K`` for its eigenvalue nearest zero, by inverse iteration
+    from the vector of ones (unit length), where that eigenvalue is real and the
+    iteration has converged to it (``|K v - (v.K v) v| <= 1e-6 |K v|``, relative to the
+    size of ``K``); an empty vector otherwise (a complex pair nearest zero)."""
+    m = K.shape[0]
+    lut, piv, info = lu_factor(K)
+    if info != 0:
+        return np.zeros(0)
+    v = np.ones(m) / np.sqrt(m)
+    Kv = np.empty(m)
+    for _ in range(6):
+        v = lu_solve(lut, piv, v)
+        v /= np.sqrt(np.sum(v * v))
+    _matvec(K, v, Kv)
+    lam = np.sum(v * Kv)
+    err = 0.0
+    for i in range(m):
+        err = max(err, abs(Kv[i] - lam * v[i]))
+    if not err <= 1e-6 * max(_max_abs(Kv), 1e-12 * _max_abs(K)):
+        return np.zeros(0)
+    return v
+
+
 def _fold_newton(kern, nl, x0, v0, p, max_iter, speed_tol):
     """Newton's method on the fold system (``railhunt.fold``) from the coordinates of
-    ``x0`` (rates zero), the null vector estimate ``v0`` (also the normalisation) and
-    the speed of ``p``: ``(x, V, status)``."""
+    ``x0`` (rates zero), the null vector estimate ``v0`` (also the normalisation;
+    empty: found by :func:`_null_estimate`, status ``NO_ESTIMATE`` where it cannot be)
+    and the speed of ``p``: ``(x, V, status)``."""
     residual, jacobian, bilinear = _residual(kern), _jacobian(kern), _bilinear(kern)
     n = x0.shape[0]
     m = n // 2
     x = x0.copy()
     for i in range(m, n):
         x[i] = 0.0
-    v = v0.copy()
-    c = v0.copy()
     pz = p.copy()
     V = p[p.shape[0] - 1]
     J = np.empty((n, n))
+    if v0.shape[0] == 0:  # the estimate: the real eigenvector of J_qq nearest zero
+        jacobian(x, pz, J)
+        v = _null_estimate(J[m:, :m].copy())
+        if v.shape[0] == 0:
+            return x, V, NO_ESTIMATE
+    else:
+        v = v0.copy()
+    c = v.copy()
     f = np.empty(n)
     full_v = np.zeros(n)
     zero = np.zeros(n)
