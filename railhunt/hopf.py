@@ -560,7 +560,8 @@ def from_bracket(tr, a: float, b: float) -> Crossing | None:
     for any wider one) where the bracket is wider than ``DIRECT_BRACKET``, the
     rightmost eigenvalue is not one oscillating mode at both ends (a frequency jump,
     or a real eigenvalue), Newton's method fails, or its Hopf point lies outside the
-    bracket or at another frequency than the bracket's.
+    bracket, at another frequency than the bracket's, or where another eigenvalue is
+    not clearly left of the axis (two modes crossing in one bracket).
 
     Args:
         tr: the march's tracer (:class:`railhunt.critical._Tracer`): its margins,
@@ -585,7 +586,28 @@ def from_bracket(tr, a: float, b: float) -> Crossing | None:
         return None
     if not (a <= point.speed_kmh <= b and abs(point.omega - w) <= 0.1 * w):
         return None
+    if not next_eigenvalue(point) < -NEXT_GAP:  # another mode may cross here too
+        return None
     return crossing_at(point)
+
+
+#: 1/s: how far left of the axis every other eigenvalue must be at a Hopf point found
+#: from the bracket, for its crossing to be the margin's
+NEXT_GAP = 1e-6
+
+
+def next_eigenvalue(point: HopfPoint) -> float:
+    """The largest real part of the eigenvalues at a Hopf point other than its pair
+    (from the diagonal blocks of the Jacobian's block-triangular form, where the
+    kernels give them): negative where the pair is the rightmost, so that the Hopf
+    point is where the margin (the largest real part) crosses zero."""
+    A = point.forms.J(point.x)
+    blocks = getattr(point.forms.k, "blocks", ()) or (np.arange(len(A)),)
+    lam = np.concatenate([np.linalg.eigvals(A[np.ix_(b, b)]) for b in blocks])
+    pair = [int(np.argmin(np.abs(lam - 1j * point.omega))),
+            int(np.argmin(np.abs(lam + 1j * point.omega)))]
+    rest = np.delete(lam.real, pair)
+    return float(rest.max()) if rest.size else -math.inf
 
 
 def crossing_at(point: HopfPoint) -> Crossing:

@@ -140,7 +140,7 @@ def _state(ws: Workspace, params: Parameters, result: CriticalResult, tr) -> _St
                 continue
             if not c.refined:
                 return None
-            crossings.append((c.point, up, _next_eigenvalue(c.point)))
+            crossings.append((c.point, up, hopf.next_eigenvalue(c.point)))
     if result.equilibrium_lost_kmh is not None and tr.fold is None:
         return None
     flags = {}
@@ -216,7 +216,7 @@ def _continue(ws: Workspace, st: _State, params: Parameters, name: str,
         new = hopf.follow(pt, j, target, scale)
         if not last < new.speed_kmh < top:
             raise Fallback("a crossing left the speed range or changed order")
-        r2_new = _next_eigenvalue(new)
+        r2_new = hopf.next_eigenvalue(new)
         _watch(r2, r2_new, f"the next eigenvalue at the crossing at {new.speed_kmh:.2f} km/h")
         crossings.append((new, up, r2_new))
         last = new.speed_kmh
@@ -322,15 +322,6 @@ def _watch(before: float, now: float, what: str) -> None:
     if (now > 0) != (before > 0) or abs(now) < BAND or abs(before) - abs(now) > TREND * abs(
             before):
         raise Fallback(f"{what} heads for zero ({before:.4g} to {now:.4g} 1/s)")
-
-
-def _next_eigenvalue(pt: HopfPoint) -> float:
-    """The largest real part of the eigenvalues at a Hopf point other than its pair."""
-    lam = np.linalg.eigvals(pt.forms.J(pt.x))
-    pair = [int(np.argmin(np.abs(lam - 1j * pt.omega))),
-            int(np.argmin(np.abs(lam + 1j * pt.omega)))]
-    rest = np.delete(lam.real, pair)
-    return float(rest.max()) if rest.size else -math.inf
 
 
 def _flag_onset(ws: Workspace, params: Parameters, flag: str, v0: float, x0: np.ndarray,
