@@ -19,6 +19,40 @@ def _median_ms(fn, repeats: int) -> float:
     return statistics.median(out)
 
 
+def _extras(rep, repeats: int) -> None:
+    """What each Hopf-specific step of a search costs (20-DOF nonlinear, the Appendix
+    curve, warm): Newton's method on the Hopf system from the march's bracket, l1, the
+    fold, the sensitivities' solve."""
+    from railhunt import hopf
+    from railhunt.critical import traced_search
+    from railhunt.fold import fold_point
+    from railhunt.params import KMH, Parameters
+
+    P = Parameters({})
+    result, tr = traced_search(20, "nonlinear", P)
+    pt = result.onset.point
+    v = pt.speed_kmh
+    a = max(s for s in tr.speeds_solved() if s < v - 0.5)
+    F = hopf.Forms(tr.ws.k, P.vector(a * KMH))
+    x0 = tr.equilibrium_at(a).x
+    lam = complex(tr.margins[a], 2 * np.pi * tr.frequencies[a])
+    top = max(tr.speeds_solved())
+    Ff, xf = hopf.Forms(tr.ws.k, P.vector(top * KMH)), tr.equilibrium_at(top).x
+    n = 20 * repeats
+    us = {"refine": lambda: hopf.refine(F, x0, lam),
+          "l1": lambda: hopf.lyapunov(pt.forms, pt.x, pt.omega, pt.q),
+          "fold": lambda: fold_point(Ff, xf),
+          "sensitivities": lambda: hopf.speed_sensitivities(pt)}
+    for name, fn in us.items():
+        fn()
+        rep.add(f"hopf_{name}_us", 1e3 * _median_ms(fn, n), "us",
+                {"refine": f"Newton on the Hopf system from {v - a:.2f} km/h below "
+                           f"({hopf.refine(F, x0, lam).iterations} iterations)",
+                 "l1": "the first Lyapunov coefficient at the Hopf point",
+                 "fold": "the fold system from the last equilibrium of the branch",
+                 "sensitivities": "dV/dp for every kernel parameter, one solve"}[name])
+
+
 def bench_hopf(rep, quick: bool) -> None:
     print("Hopf points, sensitivities and the continuation sweep (20-DOF nonlinear, curve)")
     from railhunt import hopfcurve, sensitivity
@@ -52,6 +86,8 @@ def bench_hopf(rep, quick: bool) -> None:
     rep.add("critical_without_hopf_ms", b, "ms", "the earlier search: Brent to 0.005 km/h")
     rep.add("critical_hopf_cost_ratio", a / b, "x", "target <= 1")
 
+    _extras(rep, repeats)
+
     result = critical_speed(20, "nonlinear", P)
     point = sensitivity.at_critical_speed(result)
     sensitivity.sensitivities(point, P)
@@ -69,10 +105,17 @@ def bench_hopf(rep, quick: bool) -> None:
     for d, c in models:  # warm both
         list(hopfcurve.line(d, c, "paper", pts[:3], "Kpx", (10.0, 700.0)))
     t = time.perf_counter()
-    continued = 0
+    continued, t_cont, t_fallback = 0, 0.0, 0.0
     for d, c in models:
-        continued += sum(how == "continuation" for _, how in
-                         hopfcurve.line(d, c, "paper", pts, "Kpx", (10.0, 700.0)))
+        t_item = time.perf_counter()
+        for _, how in hopfcurve.line(d, c, "paper", pts, "Kpx", (10.0, 700.0)):
+            now = time.perf_counter()
+            if how == "continuation":
+                continued += 1
+                t_cont += now - t_item
+            else:  # a full search (the line's first point, or a fallback after a try)
+                t_fallback += now - t_item
+            t_item = now
     tc = time.perf_counter() - t
     t = time.perf_counter()
     for d, c in models:
@@ -84,3 +127,15 @@ def bench_hopf(rep, quick: bool) -> None:
             f"default case, {continued} of {total} points continued")
     rep.add("sweep_search_points_per_s", total / ts, "points/s", "the same points, searched")
     rep.add("sweep_continuation_speedup", ts / tc, "x", "target >= 3")
+    searched = total - continued
+    rep.add("sweep_continued_point_ms", 1e3 * t_cont / max(continued, 1), "ms",
+            f"a continued point, against {1e3 * ts / total:.2f} ms a searched one")
+    rep.add("sweep_searched_points", searched, "points",
+            f"of {total}: each line's first and where the guard falls back (the try "
+            f"included: {1e3 * t_fallback / max(searched, 1):.2f} ms each)")
+    # were every search k times faster and the continued points not at all (their work
+    # is equilibria, eigenvalues and the Hopf system, not the march):
+    for k in (4,):
+        rep.add(f"sweep_continuation_speedup_if_search_{k}x", (ts / k) / (
+            t_cont + t_fallback / k), "x",
+                f"projected: searches (and fallbacks) {k}x faster, continued points as now")

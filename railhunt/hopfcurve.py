@@ -45,6 +45,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from railhunt import hopf, kernels
+from railhunt import hopfsystem as hs
 from railhunt.analysis import EquilibriumError, Workspace, equilibrium, flags_at, rightmost
 from railhunt.critical import XTOL, beta_max, flag_metric, onset_interval, traced_search
 from railhunt.fold import FoldError, fold_point
@@ -326,9 +327,14 @@ def _watch(before: float, now: float, what: str) -> None:
 
 def _flag_onset(ws: Workspace, params: Parameters, flag: str, v0: float, x0: np.ndarray,
                 lo: float, top: float) -> tuple[float, np.ndarray]:
-    """The first speed of ``flag``, by Brent's method in a window around the previous
-    one ``v0`` (``FLAG_WINDOW`` to either side, widened by doubling towards where the
-    flag went, up to ``MAX_WIDEN`` times), with equilibria continued from ``x0``."""
+    """The first speed of ``flag``: where Newton's method on the equilibrium and the
+    flag's condition (:func:`_flag_newton_onset`) converges near ``v0``, otherwise by
+    Brent's method in a window around the previous one ``v0`` (``FLAG_WINDOW`` to
+    either side, widened by doubling towards where the flag went, up to ``MAX_WIDEN``
+    times), with equilibria continued from ``x0``."""
+    found = _flag_newton_onset(ws, params, flag, v0, x0, lo, top)
+    if found is not None:
+        return found
     states = {}
 
     def metric(v):
@@ -359,6 +365,47 @@ def _flag_onset(ws: Workspace, params: Parameters, flag: str, v0: float, x0: np.
     v = brentq(metric, a, b, xtol=XTOL, rtol=1e-12)
     near = min(states, key=lambda s: abs(s - v))
     return v, states[near]
+
+
+#: km/h: the flag's measure must change sign across this interval around the speed
+#: Newton's method gives, so that the answer is within it of the measure's root
+FLAG_CHECK = 0.8 * XTOL
+
+
+def _flag_newton_onset(ws: Workspace, params: Parameters, flag: str, v0: float,
+                       x0: np.ndarray, lo: float, top: float
+                       ) -> tuple[float, np.ndarray] | None:
+    """The speed where ``flag``'s measure (:func:`railhunt.critical.flag_metric`)
+    vanishes near the previous first speed ``v0``, by Newton's method in compiled code
+    on the equilibrium and the measure of the wheelset that raised the flag there
+    (:func:`railhunt.hopfsystem.flag_newton`), with the state there; None where it does
+    not converge within ``FLAG_WINDOW`` of ``v0`` and the range, or the measure (over
+    every wheelset, on equilibria solved as the search solves them) does not change
+    sign from below to above it within ``FLAG_CHECK``: the caller's bracket decides."""
+    k = ws.k
+    p0 = params.vector(v0 * KMH)
+    x0 = np.ascontiguousarray(x0, dtype=float)
+    if flag == "flange":
+        i = int(ws.lateral[np.argmax(np.abs(x0[ws.lateral]))])
+        args = (hs.FLANGE, i, float(np.sign(x0[i]) or 1.0), float(p0[ws.delta_index]))
+    else:
+        k.beta(x0, p0, ws.b)
+        args = (hs.SATURATED, int(np.argmax(ws.b)), 1.0, 0.0)
+    x, V, status = hs.run(hs.flag_newton, k, ("residual", "jacobian", "beta"), x0, p0, *args,
+                          len(k.creep_names), hopf.MAX_ITER, hopf.SPEED_TOL)
+    v = V / KMH
+    if status != hs.OK or not (max(lo, v0 - FLAG_WINDOW) < v - FLAG_CHECK and
+                               v + FLAG_CHECK < min(top - 2 * XTOL, v0 + FLAG_WINDOW)):
+        return None
+    try:
+        below, above = (equilibrium(ws, params.vector(u * KMH), x)
+                        for u in (v - FLAG_CHECK, v + FLAG_CHECK))
+    except EquilibriumError:
+        return None
+    if not (flag_metric(flag, below, params.vector((v - FLAG_CHECK) * KMH), ws) < 0
+            < flag_metric(flag, above, params.vector((v + FLAG_CHECK) * KMH), ws)):
+        return None
+    return v, x
 
 
 def _result(ws, before: CriticalResult, params: Parameters, crossings, fold, flags,

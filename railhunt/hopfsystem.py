@@ -145,7 +145,7 @@ def lu_solve_transposed(lut, piv, b):
 # kernels' compiled addresses as one int64 array instead (:func:`kernels_of`, found once
 # per model) and turn each into its function type (railhunt.compiled) in compiled code.
 
-_FTYPES = (RESIDUAL, JACOBIAN, BILINEAR, TRILINEAR, JACOBIAN, DJVDP)
+_FTYPES = (RESIDUAL, JACOBIAN, BILINEAR, TRILINEAR, JACOBIAN, DJVDP, RESIDUAL)
 
 
 def _function_cast(ftype):
@@ -177,7 +177,8 @@ def _accessor(i: int):
     return get
 
 
-_residual, _jacobian, _bilinear, _trilinear, _dfdp, _djvdp = (_accessor(i) for i in range(6))
+_residual, _jacobian, _bilinear, _trilinear, _dfdp, _djvdp, _beta = (
+    _accessor(i) for i in range(7))
 
 
 # --- small helpers -------------------------------------------------------------------
@@ -809,6 +810,99 @@ fold_newton = njit(types.Tuple((F8V, types.float64, types.int64))(
     cache=True)(_fold_newton)
 
 
+# --- where a validity flag is first raised ------------------------------------------------
+
+FLANGE = 0     # g = |y_k| - delta, y_k = x[index] the wheelset's lateral displacement
+SATURATED = 1  # g = beta_k - 3, beta_k = beta(x)[index] the wheelset's creep
+
+
+@register_jitable
+def _flag_value(beta, x, p, kind, index, sign, delta, tmp):
+    if kind == FLANGE:
+        return sign * x[index] - delta
+    beta(x, p, tmp)
+    return tmp[index] - 3.0
+
+
+def _flag_newton(kern, x0, p, kind, index, sign, delta, n_beta, max_iter, speed_tol):
+    """Newton's method on the equilibrium and one wheelset's flag condition ``g = 0``
+    (``FLANGE`` or ``SATURATED``: ``railhunt.critical.flag_metric`` for that
+    wheelset) in the coordinates and the speed, from ``x0`` at the speed of ``p``;
+    ``g``'s derivatives and the speed column by central differences:
+    ``(x, V, status)``."""
+    residual, jacobian, beta = _residual(kern), _jacobian(kern), _beta(kern)
+    n = x0.shape[0]
+    m = n // 2
+    x = x0.copy()
+    for i in range(m, n):
+        x[i] = 0.0
+    pz = p.copy()
+    last = p.shape[0] - 1
+    V = p[last]
+    f, f1, f2 = np.empty(n), np.empty(n), np.empty(n)
+    J = np.empty((n, n))
+    tmp = np.empty(max(n_beta, 1))
+    r = np.empty(m + 1)
+    K = np.zeros((m + 1, m + 1))
+    for _ in range(max_iter):
+        pz[last] = V
+        residual(x, pz, f)
+        jacobian(x, pz, J)
+        g = _flag_value(beta, x, pz, kind, index, sign, delta, tmp)
+        for i in range(m):
+            r[i] = f[m + i]
+        r[m] = g
+        if not _all_finite(r):
+            return x, V, NOT_FINITE
+        h = 1e-6 * max(1.0, abs(V))
+        pz[last] = V + h
+        residual(x, pz, f1)
+        g1 = _flag_value(beta, x, pz, kind, index, sign, delta, tmp)
+        pz[last] = V - h
+        residual(x, pz, f2)
+        g2 = _flag_value(beta, x, pz, kind, index, sign, delta, tmp)
+        pz[last] = V
+        for i in range(m):
+            for k in range(m):
+                K[i, k] = J[m + i, k]
+            K[i, m] = (f1[m + i] - f2[m + i]) / (2 * h)
+        K[m, m] = (g1 - g2) / (2 * h)
+        for k in range(m):
+            if kind == FLANGE:
+                K[m, k] = sign if k == index else 0.0
+            else:
+                e = 1e-7 * max(1e-3, abs(x[k]))
+                xk = x[k]
+                x[k] = xk + e
+                a = _flag_value(beta, x, pz, kind, index, sign, delta, tmp)
+                x[k] = xk - e
+                b = _flag_value(beta, x, pz, kind, index, sign, delta, tmp)
+                x[k] = xk
+                K[m, k] = (a - b) / (2 * e)
+        if not _all_finite(K):
+            return x, V, SINGULAR
+        lut, piv, info = lu_factor(K)
+        if lu_singular(lut, info):
+            return x, V, SINGULAR
+        d = lu_solve(lut, piv, r)
+        dmax, xmax = 0.0, 0.0
+        for i in range(m):
+            x[i] -= d[i]
+            dmax = max(dmax, abs(d[i]))
+            xmax = max(xmax, abs(x[i]))
+        V -= d[m]
+        if not (np.isfinite(V) and V > 0):
+            return x, V, LEFT
+        if abs(d[m]) <= speed_tol and dmax <= 1e-12 * max(1.0, xmax):
+            return x, V, OK
+    return x, V, NOT_CONVERGED
+
+
+flag_newton = njit(types.Tuple((F8V, types.float64, types.int64))(
+    I8V, F8V, F8V, types.int64, types.int64, types.float64, types.float64, types.int64,
+    types.int64, types.float64), cache=True)(_flag_newton)
+
+
 # --- choosing the compiled or the Python version ----------------------------------------
 
 def compiled(k) -> bool:
@@ -816,7 +910,7 @@ def compiled(k) -> bool:
     return isinstance(k.residual, Dispatcher)
 
 
-_KINDS = ("residual", "jacobian", "B", "C", "dfdp", "djvdp")
+_KINDS = ("residual", "jacobian", "B", "C", "dfdp", "djvdp", "beta")
 _ADDRESSES: dict[int, tuple[object, np.ndarray]] = {}
 
 
