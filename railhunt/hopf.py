@@ -273,6 +273,9 @@ class HopfCurveFold(HopfError):
                          f"{speed_kmh:.3f} km/h: the crossing vanishes beyond it")
 
 
+#: Newton iterations allowed from the tangent's prediction at the next value before
+#: the curve is followed by arclength steps instead
+DIRECT_ITER = 6
 #: largest pseudo-arclength step, in the scaled (parameter, speed) plane
 MAX_ARC = 0.25
 #: bisections of the arclength step that locate a fold of the Hopf curve (to 1/4096
@@ -321,7 +324,7 @@ def follow(point: HopfPoint, j: int, target: float, scale: float,
             if w > 0 and V > 0:
                 try:
                     return refine(F.with_param(j, target).at_speed(float(V)), x,
-                                  complex(0.0, w), q0=qr + 1j * qi, max_iter=4)
+                                  complex(0.0, w), q0=qr + 1j * qi, max_iter=DIRECT_ITER)
                 except HopfError:
                     pass  # a turn of the curve, or too far: follow it by arclength
         # a step that lands on the goal if the curve is straight, at most MAX_ARC,

@@ -46,7 +46,8 @@ from scipy.optimize import brentq
 
 from railhunt import hopf, kernels
 from railhunt import hopfsystem as hs
-from railhunt.analysis import EquilibriumError, Workspace, equilibrium, flags_at, rightmost
+from railhunt.analysis import (RESIDUAL_TOL, EquilibriumError, Workspace, equilibrium,
+                               flags_at, rightmost)
 from railhunt.critical import XTOL, beta_max, flag_metric, onset_interval, traced_search
 from railhunt.fold import FoldError, fold_point
 from railhunt.hopf import Forms, HopfError, HopfPoint
@@ -380,8 +381,9 @@ def _flag_newton_onset(ws: Workspace, params: Parameters, flag: str, v0: float,
     on the equilibrium and the measure of the wheelset that raised the flag there
     (:func:`railhunt.hopfsystem.flag_newton`), with the state there; None where it does
     not converge within ``FLAG_WINDOW`` of ``v0`` and the range, or the measure (over
-    every wheelset, on equilibria solved as the search solves them) does not change
-    sign from below to above it within ``FLAG_CHECK``: the caller's bracket decides."""
+    every wheelset, on the equilibria ``FLAG_CHECK`` below and above, solved to the
+    search's tolerance by :func:`railhunt.hopfsystem.flag_check`) does not change sign
+    from below to above: the caller's bracket decides."""
     k = ws.k
     p0 = params.vector(v0 * KMH)
     x0 = np.ascontiguousarray(x0, dtype=float)
@@ -397,13 +399,14 @@ def _flag_newton_onset(ws: Workspace, params: Parameters, flag: str, v0: float,
     if status != hs.OK or not (max(lo, v0 - FLAG_WINDOW) < v - FLAG_CHECK and
                                v + FLAG_CHECK < min(top - 2 * XTOL, v0 + FLAG_WINDOW)):
         return None
-    try:
-        below, above = (equilibrium(ws, params.vector(u * KMH), x)
-                        for u in (v - FLAG_CHECK, v + FLAG_CHECK))
-    except EquilibriumError:
-        return None
-    if not (flag_metric(flag, below, params.vector((v - FLAG_CHECK) * KMH), ws) < 0
-            < flag_metric(flag, above, params.vector((v + FLAG_CHECK) * KMH), ws)):
+    kind = args[0]
+    # the measure over every wheelset on the equilibria just below and above (solved
+    # to the search's tolerance on the accelerations, RESIDUAL_TOL g)
+    below, above = hs.run(hs.flag_check, k, ("residual", "jacobian", "beta"), x,
+                          params.vector(v * KMH), kind, ws.lateral.astype(np.int64),
+                          float(p0[ws.delta_index]), len(k.creep_names), FLAG_CHECK * KMH,
+                          RESIDUAL_TOL * float(p0[ws.g_index]))
+    if not below < 0 < above:
         return None
     return v, x
 

@@ -417,20 +417,21 @@ def _param_columns(dfdp, djvdp, z, p, n, out):
 
 
 @register_jitable
-def _block_solve(M, r, n, nl, e):
+def _block_solve(M, r, n, nl, e, strict):
     """``d`` with ``M d = r`` for a Newton matrix of the Hopf system (bordered or not),
     by block elimination: its first ``n`` rows are ``[J, 0, C]`` with ``J`` the
     Jacobian and ``C`` its last ``e`` columns (the speed, and the parameter of the
     continuation), and its other rows depend on the state only through the columns
     ``nl`` (``B(., q)``: the states the Jacobian depends on). One LU of ``J`` (n) and one
     of the rest (``2n + 2`` or ``2n + 3``) instead of one of the whole: about a third
-    of the work. ``(d, singular)``."""
+    of the work. ``(d, singular)``: singular where a pivot vanishes, or (``strict``)
+    falls below ``PIVOT_TOL`` of the largest."""
     N = M.shape[0]
     R = N - n
     d = np.zeros(N)
     J = M[:n, :n].copy()
     lut, piv, info = lu_factor(J)
-    if lu_singular(lut, info):
+    if info != 0 or strict and lu_singular(lut, info):
         return d, True
     a = lu_solve(lut, piv, r[:n].copy())
     cols = np.empty((e, n))
@@ -449,7 +450,7 @@ def _block_solve(M, r, n, nl, e):
                 s += M[n + i, j] * cols[k, j]
             H[i, R - e + k] -= s
     lut2, piv2, info2 = lu_factor(H)
-    if lu_singular(lut2, info2):
+    if info2 != 0 or strict and lu_singular(lut2, info2):
         return d, True
     y = lu_solve(lut2, piv2, rhs)
     for i in range(R):
@@ -486,7 +487,7 @@ def _hopf_newton(kern, nl, z0, p, cr, ci, max_iter, speed_tol, residual_tol):
         _hopf_matrix(residual, jacobian, bilinear, nl, z, pz, cr, ci, J, G, True)
         if not _all_finite(G):
             return z, it, SINGULAR
-        dz, singular = _block_solve(G, r, n, nl, 1)
+        dz, singular = _block_solve(G, r, n, nl, 1, True)
         if singular:
             return z, it, SINGULAR
         for i in range(N):
@@ -628,10 +629,9 @@ def _hopf_tangent(kern, nl, z, p, cr, ci, j, scale):
     t[N] = 1.0
     if not (_all_finite(G) and _all_finite(gp)):
         return t, SINGULAR
-    lut, piv, info = lu_factor(G)
-    if info != 0:
+    s, singular = _block_solve(G, gp, n, nl, 1, False)
+    if singular:
         return t, SINGULAR
-    s = lu_solve(lut, piv, gp)
     for i in range(N):
         t[i] = -s[i] * scale
     return t, OK
@@ -682,7 +682,7 @@ def _arclength_corrector(kern, nl, p, j, scale, cr, ci, Z0, t, weights, ds, max_
             M[N, b] = weights[b] * t[b]
         if not _all_finite(M):
             return Z, SINGULAR
-        dZ, singular = _block_solve(M, r, n, nl, 2)
+        dZ, singular = _block_solve(M, r, n, nl, 2, True)
         if singular:
             return Z, SINGULAR
         for i in range(M1):
@@ -822,6 +822,70 @@ def _flag_value(beta, x, p, kind, index, sign, delta, tmp):
         return sign * x[index] - delta
     beta(x, p, tmp)
     return tmp[index] - 3.0
+
+
+@register_jitable
+def _flag_measure(beta, x, p, kind, lateral, delta, tmp):
+    """The flag's measure over every wheelset (``railhunt.critical.flag_metric``):
+    the largest ``|y|`` less the clearance, or the largest beta less 3."""
+    out = -np.inf
+    if kind == FLANGE:
+        for i in lateral:
+            out = max(out, abs(x[i]) - delta)
+        return out
+    beta(x, p, tmp)
+    for v in tmp:
+        out = max(out, v - 3.0)
+    return out
+
+
+@register_jitable
+def _equilibrium_at(residual, jacobian, x0, p, tol):
+    """The equilibrium at ``p`` by Newton's method from ``x0`` (rates zero) to
+    ``max |f| <= tol``, for a start within a few thousandths of a km/h of it; an empty
+    vector where six iterations do not reach it."""
+    n = x0.shape[0]
+    m = n // 2
+    x = x0.copy()
+    for i in range(m, n):
+        x[i] = 0.0
+    f = np.empty(n)
+    J = np.empty((n, n))
+    for _ in range(6):
+        residual(x, p, f)
+        worst = 0.0
+        for i in range(m, n):
+            worst = max(worst, abs(f[i]))
+        if worst <= tol:
+            return x
+        jacobian(x, p, J)
+        lut, piv, info = lu_factor(J[m:, :m].copy())
+        if info != 0:
+            break
+        d = lu_solve(lut, piv, f[m:].copy())
+        for i in range(m):
+            x[i] -= d[i]
+    return np.zeros(0)
+
+
+def _flag_check(kern, x, p, kind, lateral, delta, n_beta, dv, tol):
+    """The flag's measure on the equilibria at the speed of ``p`` less and plus
+    ``dv`` (m/s), continued from ``x`` (``nan`` where one is not found)."""
+    residual, jacobian, beta = _residual(kern), _jacobian(kern), _beta(kern)
+    tmp = np.empty(max(n_beta, 1))
+    last = p.shape[0] - 1
+    out = np.full(2, np.nan)
+    for s in range(2):
+        pz = p.copy()
+        pz[last] = p[last] + (2 * s - 1) * dv
+        xe = _equilibrium_at(residual, jacobian, x, pz, tol)
+        if xe.shape[0] > 0:
+            out[s] = _flag_measure(beta, xe, pz, kind, lateral, delta, tmp)
+    return out
+
+
+flag_check = njit(F8V(I8V, F8V, F8V, types.int64, I8V, types.float64, types.int64,
+                      types.float64, types.float64), cache=True)(_flag_check)
 
 
 def _flag_newton(kern, x0, p, kind, index, sign, delta, n_beta, max_iter, speed_tol):
