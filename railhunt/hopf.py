@@ -284,14 +284,17 @@ FOLD_BISECTIONS = 12
 
 
 def follow(point: HopfPoint, j: int, target: float, scale: float,
-           speed_scale: float = 100.0, max_steps: int = 40) -> HopfPoint:
+           speed_scale: float = 100.0, max_steps: int = 40, locate_fold: bool = True
+           ) -> HopfPoint:
     """Follow the Hopf curve from ``point`` to kernel parameter ``j`` = ``target`` by
     pseudo-arclength continuation of the Hopf system in (state, eigenvector, w, V,
     p_j), with the arclength measured in the plane of ``p_j / scale`` and
     ``V / speed_scale`` (m/s), then close on ``p_j = target`` exactly.
 
     Raises:
-        HopfCurveFold: the curve turns back before reaching ``target``.
+        HopfCurveFold: the curve turns back before reaching ``target``; located by
+            bisection (``locate_fold``), otherwise reported at the last point before
+            the turn.
         HopfError: Newton's method fails.
     """
     F = point.forms
@@ -315,6 +318,8 @@ def follow(point: HopfPoint, j: int, target: float, scale: float,
         elif t @ (weights * t_prev) < 0:
             t = -t
         if t_prev is not None and t[-1] * t_prev[-1] < 0:
+            if not locate_fold:  # where the curve was last seen before it turned
+                raise HopfCurveFold(float(Z_prev[-1] * scale), float(Z_prev[-2] / KMH))
             raise _locate_fold(F, j, scale, c, Z_prev, t_prev, weights, ds_prev)
         if t_prev is None and abs(t[-1]) > 1e-3:
             # first the tangent's prediction at the goal, corrected there: one step

@@ -215,7 +215,7 @@ def _continue(ws: Workspace, st: _State, params: Parameters, name: str,
     crossings = []
     last = lo
     for pt, up, r2 in st.crossings:
-        new = hopf.follow(pt, j, target, scale)
+        new = hopf.follow(pt, j, target, scale, locate_fold=False)  # a fold: search
         if not last < new.speed_kmh < top:
             raise Fallback("a crossing left the speed range or changed order")
         r2_new = hopf.next_eigenvalue(new)
