@@ -227,54 +227,46 @@ def _is_zero(v):
 
 
 @register_jitable
+def _part(re, im, k):
+    """Part ``k`` of a complex direction ``re + i im`` (0 the real part, 1 the
+    imaginary) with its factor (``1`` or ``i``); factor 0 where the part is zero and
+    its kernel call can be left out."""
+    v = im if k else re
+    if _is_zero(v):
+        return v, 0j
+    return v, (1j if k else 1.0 + 0j)
+
+
+@register_jitable
 def _cB(bilinear, x, p, ur, ui, vr, vi):
-    """``B(u, v)`` for complex ``u = ur + i ui``, ``v = vr + i vi`` (bilinear), as a
-    complex vector; parts that are exactly zero are not evaluated."""
+    """``B(u, v)`` for complex ``u = ur + i ui``, ``v = vr + i vi`` (bilinear, not
+    sesquilinear), as a complex vector: the real kernel calls of each pair of parts
+    summed with powers of ``i`` (``railhunt.forms``)."""
     n = x.shape[0]
     out = np.zeros(n, dtype=np.complex128)
     tmp = np.empty(n)
-    us = ((ur, 1.0 + 0j), (ui, 1j))
-    vs = ((vr, 1.0 + 0j), (vi, 1j))
-    for a in range(2):
-        u, fu = us[a]
-        if _is_zero(u):
-            continue
-        for b in range(2):
-            v, fv = vs[b]
-            if _is_zero(v):
-                continue
+    for code in range(4):
+        u, fu = _part(ur, ui, code & 1)
+        v, fv = _part(vr, vi, (code >> 1) & 1)
+        if fu * fv != 0:
             bilinear(x, p, u, v, tmp)
-            f = fu * fv
-            for i in range(n):
-                out[i] += f * tmp[i]
+            out += (fu * fv) * tmp
     return out
 
 
 @register_jitable
 def _cC(trilinear, x, p, ur, ui, vr, vi, wr, wi):
-    """``C(u, v, w)`` for complex directions (trilinear), as a complex vector."""
+    """``C(u, v, w)`` for complex directions (trilinear), as :func:`_cB`."""
     n = x.shape[0]
     out = np.zeros(n, dtype=np.complex128)
     tmp = np.empty(n)
-    us = ((ur, 1.0 + 0j), (ui, 1j))
-    vs = ((vr, 1.0 + 0j), (vi, 1j))
-    ws = ((wr, 1.0 + 0j), (wi, 1j))
-    for a in range(2):
-        u, fu = us[a]
-        if _is_zero(u):
-            continue
-        for b in range(2):
-            v, fv = vs[b]
-            if _is_zero(v):
-                continue
-            for c in range(2):
-                w, fw = ws[c]
-                if _is_zero(w):
-                    continue
-                trilinear(x, p, u, v, w, tmp)
-                f = fu * fv * fw
-                for i in range(n):
-                    out[i] += f * tmp[i]
+    for code in range(8):
+        u, fu = _part(ur, ui, code & 1)
+        v, fv = _part(vr, vi, (code >> 1) & 1)
+        w, fw = _part(wr, wi, (code >> 2) & 1)
+        if fu * fv * fw != 0:
+            trilinear(x, p, u, v, w, tmp)
+            out += (fu * fv * fw) * tmp
     return out
 
 
@@ -701,6 +693,27 @@ arclength_corrector = njit(types.Tuple((F8V, types.int64))(
 # --- the fold system -------------------------------------------------------------------
 
 @register_jitable
+def _at_rest(x0):
+    """A copy of the state ``x0`` with its rates (the second half) zero."""
+    x = x0.copy()
+    m = x.shape[0] // 2
+    x[m:] = 0.0
+    return x
+
+
+@register_jitable
+def _step_coordinates(x, d, m):
+    """``x[:m] -= d[:m]`` (a Newton step in the coordinates); whether the step was
+    below 1e-12 of the coordinates' size (or of 1)."""
+    dmax, xmax = 0.0, 0.0
+    for i in range(m):
+        x[i] -= d[i]
+        dmax = max(dmax, abs(d[i]))
+        xmax = max(xmax, abs(x[i]))
+    return dmax <= 1e-12 * max(1.0, xmax)
+
+
+@register_jitable
 def _null_estimate(K):
     """The eigenvector of ``K`` for its eigenvalue nearest zero, by inverse iteration
     from the vector of ones (unit length), where that eigenvalue is real and the
@@ -733,9 +746,7 @@ def _fold_newton(kern, nl, x0, v0, p, max_iter, speed_tol):
     residual, jacobian, bilinear = _residual(kern), _jacobian(kern), _bilinear(kern)
     n = x0.shape[0]
     m = n // 2
-    x = x0.copy()
-    for i in range(m, n):
-        x[i] = 0.0
+    x = _at_rest(x0)
     pz = p.copy()
     V = p[p.shape[0] - 1]
     J = np.empty((n, n))
@@ -791,16 +802,12 @@ def _fold_newton(kern, nl, x0, v0, p, max_iter, speed_tol):
         if info != 0:
             return x, V, SINGULAR
         d = lu_solve(lut, piv, r)
-        dmax, xmax = 0.0, 0.0
         for i in range(m):
-            x[i] -= d[i]
             v[i] -= d[m + i]
-            dmax = max(dmax, abs(d[i]))
-            xmax = max(xmax, abs(x[i]))
         V -= d[2 * m]
         if not (np.isfinite(V) and V > 0):
             break
-        if abs(d[2 * m]) <= speed_tol and dmax <= 1e-12 * max(1.0, xmax):
+        if _step_coordinates(x, d, m) and abs(d[2 * m]) <= speed_tol:
             return x, V, OK
     return x, V, NOT_CONVERGED
 
@@ -846,9 +853,7 @@ def _equilibrium_at(residual, jacobian, x0, p, tol):
     vector where six iterations do not reach it."""
     n = x0.shape[0]
     m = n // 2
-    x = x0.copy()
-    for i in range(m, n):
-        x[i] = 0.0
+    x = _at_rest(x0)
     f = np.empty(n)
     J = np.empty((n, n))
     for _ in range(6):
@@ -897,9 +902,7 @@ def _flag_newton(kern, x0, p, kind, index, sign, delta, n_beta, max_iter, speed_
     residual, jacobian, beta = _residual(kern), _jacobian(kern), _beta(kern)
     n = x0.shape[0]
     m = n // 2
-    x = x0.copy()
-    for i in range(m, n):
-        x[i] = 0.0
+    x = _at_rest(x0)
     pz = p.copy()
     last = p.shape[0] - 1
     V = p[last]
@@ -949,15 +952,11 @@ def _flag_newton(kern, x0, p, kind, index, sign, delta, n_beta, max_iter, speed_
         if lu_singular(lut, info):
             return x, V, SINGULAR
         d = lu_solve(lut, piv, r)
-        dmax, xmax = 0.0, 0.0
-        for i in range(m):
-            x[i] -= d[i]
-            dmax = max(dmax, abs(d[i]))
-            xmax = max(xmax, abs(x[i]))
+        small = _step_coordinates(x, d, m)
         V -= d[m]
         if not (np.isfinite(V) and V > 0):
             return x, V, LEFT
-        if abs(d[m]) <= speed_tol and dmax <= 1e-12 * max(1.0, xmax):
+        if small and abs(d[m]) <= speed_tol:
             return x, V, OK
     return x, V, NOT_CONVERGED
 
