@@ -13,7 +13,10 @@ The same source runs as plain Python on kernels that are not compiled (the tests
 normal forms, written in numpy): :func:`run` picks the compiled or the Python version
 from the kernels it is given, so there is one algorithm, not two.
 
-Status codes returned with the results (the callers turn them into errors):
+Each entry point returns a status code with its results (``OK`` and the failures
+below); the callers turn failures into errors. The module is one file on purpose:
+numba's cache checks only the source file of a cached function, so compiled helpers
+in another module could leave a stale cache behind when only they change.
 """
 
 from __future__ import annotations
