@@ -3,9 +3,9 @@ coefficient, the sensitivities' transposed solve and the continuation's correcto
 
 :mod:`railhunt.hopf` and :mod:`railhunt.fold` state the systems and decide what the
 answers mean; this module only computes them. Every entry point takes the generated
-kernels as first-class functions (:mod:`railhunt.compiled`) and is compiled eagerly
-with an explicit signature, so it compiles once per machine and serves every
-generated module. Linear algebra is LAPACK's ``getrf`` (numba's binding of scipy's
+kernels (by address, called as :mod:`railhunt.compiled`'s function types) and is
+compiled with an explicit signature at its first call and cached, so it compiles once
+per machine, only if used, and serves every generated module. Linear algebra is LAPACK's ``getrf`` (numba's binding of scipy's
 LAPACK, single-threaded) with the triangular solves written out; matrix-vector
 products are loops, never threaded numpy.
 
@@ -46,6 +46,20 @@ PIVOT_TOL = 1e-14
 
 I8V = types.int64[::1]
 C16V = types.complex128[::1]
+
+
+class _entry:
+    """An entry point: ``py_func`` compiled with the explicit signature ``sig`` (and
+    cached on disk) at its first call, so a process compiles only the entry points it
+    uses (a cold ``critical`` run does not compile the continuation's)."""
+
+    def __init__(self, sig, py_func):
+        self.sig, self.py_func, self._compiled = sig, py_func, None
+
+    def __call__(self, *args):
+        if self._compiled is None:
+            self._compiled = njit(self.sig, cache=True)(self.py_func)
+        return self._compiled(*args)
 
 
 # --- LU factorisation: LAPACK getrf, in compiled code and in Python --------------------
@@ -494,9 +508,9 @@ def _hopf_newton(kern, nl, z0, p, cr, ci, max_iter, speed_tol, residual_tol):
     return z, max_iter, NOT_CONVERGED
 
 
-hopf_newton = njit(types.Tuple((F8V, types.int64, types.int64))(
+hopf_newton = _entry(types.Tuple((F8V, types.int64, types.int64))(
     I8V, I8V, F8V, F8V, F8V, F8V, types.int64, types.float64, types.float64),
-    cache=True)(_hopf_newton)
+    _hopf_newton)
 
 
 def _eigenvector(kern, x, p, lam_re, lam_im, transpose, iterations):
@@ -509,9 +523,9 @@ def _eigenvector(kern, x, p, lam_re, lam_im, transpose, iterations):
     return np.ascontiguousarray(q.real), np.ascontiguousarray(q.imag)
 
 
-eigenvector = njit(types.UniTuple(F8V, 2)(I8V, F8V, F8V, types.float64, types.float64,
+eigenvector = _entry(types.UniTuple(F8V, 2)(I8V, F8V, F8V, types.float64, types.float64,
                                           types.boolean, types.int64),
-                   cache=True)(_eigenvector)
+                   _eigenvector)
 
 
 def _lyapunov(kern, x, p, qr, qi, w):
@@ -552,9 +566,9 @@ def _lyapunov(kern, x, p, qr, qi, w):
     return g.real / (2 * w), OK
 
 
-lyapunov = njit(types.Tuple((types.float64, types.int64))(
+lyapunov = _entry(types.Tuple((types.float64, types.int64))(
     I8V, F8V, F8V, F8V, F8V, types.float64),
-    cache=True)(_lyapunov)
+    _lyapunov)
 
 
 def _speed_sensitivities(kern, nl, z, p, cr, ci):
@@ -591,9 +605,9 @@ def _speed_sensitivities(kern, nl, z, p, cr, ci):
     return dV, OK
 
 
-speed_sensitivities = njit(types.Tuple((F8V, types.int64))(
+speed_sensitivities = _entry(types.Tuple((F8V, types.int64))(
     I8V, I8V, F8V, F8V, F8V, F8V),
-    cache=True)(_speed_sensitivities)
+    _speed_sensitivities)
 
 
 # --- the Hopf curve: continuation in a parameter ---------------------------------------
@@ -632,9 +646,9 @@ def _hopf_tangent(kern, nl, z, p, cr, ci, j, scale):
     return t, OK
 
 
-hopf_tangent = njit(types.Tuple((F8V, types.int64))(
+hopf_tangent = _entry(types.Tuple((F8V, types.int64))(
     I8V, I8V, F8V, F8V, F8V, F8V, types.int64,
-    types.float64), cache=True)(_hopf_tangent)
+    types.float64), _hopf_tangent)
 
 
 def _arclength_corrector(kern, nl, p, j, scale, cr, ci, Z0, t, weights, ds, max_iter,
@@ -687,10 +701,10 @@ def _arclength_corrector(kern, nl, p, j, scale, cr, ci, Z0, t, weights, ds, max_
     return Z, NOT_CONVERGED
 
 
-arclength_corrector = njit(types.Tuple((F8V, types.int64))(
+arclength_corrector = _entry(types.Tuple((F8V, types.int64))(
     I8V, I8V, F8V, types.int64, types.float64,
     F8V, F8V, F8V, F8V, F8V, types.float64, types.int64, types.float64, types.float64),
-    cache=True)(_arclength_corrector)
+    _arclength_corrector)
 
 
 # --- the fold system -------------------------------------------------------------------
@@ -815,9 +829,9 @@ def _fold_newton(kern, nl, x0, v0, p, max_iter, speed_tol):
     return x, V, NOT_CONVERGED
 
 
-fold_newton = njit(types.Tuple((F8V, types.float64, types.int64))(
+fold_newton = _entry(types.Tuple((F8V, types.float64, types.int64))(
     I8V, I8V, F8V, F8V, F8V, types.int64, types.float64),
-    cache=True)(_fold_newton)
+    _fold_newton)
 
 
 # --- where a validity flag is first raised ------------------------------------------------
@@ -892,8 +906,8 @@ def _flag_check(kern, x, p, kind, lateral, delta, n_beta, dv, tol):
     return out
 
 
-flag_check = njit(F8V(I8V, F8V, F8V, types.int64, I8V, types.float64, types.int64,
-                      types.float64, types.float64), cache=True)(_flag_check)
+flag_check = _entry(F8V(I8V, F8V, F8V, types.int64, I8V, types.float64, types.int64,
+                      types.float64, types.float64), _flag_check)
 
 
 def _flag_newton(kern, x0, p, kind, index, sign, delta, n_beta, max_iter, speed_tol):
@@ -964,9 +978,9 @@ def _flag_newton(kern, x0, p, kind, index, sign, delta, n_beta, max_iter, speed_
     return x, V, NOT_CONVERGED
 
 
-flag_newton = njit(types.Tuple((F8V, types.float64, types.int64))(
+flag_newton = _entry(types.Tuple((F8V, types.float64, types.int64))(
     I8V, F8V, F8V, types.int64, types.int64, types.float64, types.float64, types.int64,
-    types.int64, types.float64), cache=True)(_flag_newton)
+    types.int64, types.float64), _flag_newton)
 
 
 # --- choosing the compiled or the Python version ----------------------------------------
