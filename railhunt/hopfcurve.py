@@ -45,7 +45,9 @@ import numpy as np
 from scipy.optimize import brentq
 
 from railhunt import hopf, kernels
-from railhunt.analysis import EquilibriumError, Workspace, equilibrium, flags_at, rightmost
+from railhunt import hopfsystem as hs
+from railhunt.analysis import (RESIDUAL_TOL, EquilibriumError, Workspace, equilibrium,
+                               flags_at, rightmost)
 from railhunt.critical import XTOL, beta_max, flag_metric, onset_interval, traced_search
 from railhunt.fold import FoldError, fold_point
 from railhunt.hopf import Forms, HopfError, HopfPoint
@@ -140,7 +142,7 @@ def _state(ws: Workspace, params: Parameters, result: CriticalResult, tr) -> _St
                 continue
             if not c.refined:
                 return None
-            crossings.append((c.point, up, _next_eigenvalue(c.point)))
+            crossings.append((c.point, up, hopf.next_eigenvalue(c.point)))
     if result.equilibrium_lost_kmh is not None and tr.fold is None:
         return None
     flags = {}
@@ -213,10 +215,10 @@ def _continue(ws: Workspace, st: _State, params: Parameters, name: str,
     crossings = []
     last = lo
     for pt, up, r2 in st.crossings:
-        new = hopf.follow(pt, j, target, scale)
+        new = hopf.follow(pt, j, target, scale, locate_fold=False)  # a fold: search
         if not last < new.speed_kmh < top:
             raise Fallback("a crossing left the speed range or changed order")
-        r2_new = _next_eigenvalue(new)
+        r2_new = hopf.next_eigenvalue(new)
         _watch(r2, r2_new, f"the next eigenvalue at the crossing at {new.speed_kmh:.2f} km/h")
         crossings.append((new, up, r2_new))
         last = new.speed_kmh
@@ -324,20 +326,16 @@ def _watch(before: float, now: float, what: str) -> None:
         raise Fallback(f"{what} heads for zero ({before:.4g} to {now:.4g} 1/s)")
 
 
-def _next_eigenvalue(pt: HopfPoint) -> float:
-    """The largest real part of the eigenvalues at a Hopf point other than its pair."""
-    lam = np.linalg.eigvals(pt.forms.J(pt.x))
-    pair = [int(np.argmin(np.abs(lam - 1j * pt.omega))),
-            int(np.argmin(np.abs(lam + 1j * pt.omega)))]
-    rest = np.delete(lam.real, pair)
-    return float(rest.max()) if rest.size else -math.inf
-
-
 def _flag_onset(ws: Workspace, params: Parameters, flag: str, v0: float, x0: np.ndarray,
                 lo: float, top: float) -> tuple[float, np.ndarray]:
-    """The first speed of ``flag``, by Brent's method in a window around the previous
-    one ``v0`` (``FLAG_WINDOW`` to either side, widened by doubling towards where the
-    flag went, up to ``MAX_WIDEN`` times), with equilibria continued from ``x0``."""
+    """The first speed of ``flag``: where Newton's method on the equilibrium and the
+    flag's condition (:func:`_flag_newton_onset`) converges near ``v0``, otherwise by
+    Brent's method in a window around the previous one ``v0`` (``FLAG_WINDOW`` to
+    either side, widened by doubling towards where the flag went, up to ``MAX_WIDEN``
+    times), with equilibria continued from ``x0``."""
+    found = _flag_newton_onset(ws, params, flag, v0, x0, lo, top)
+    if found is not None:
+        return found
     states = {}
 
     def metric(v):
@@ -368,6 +366,49 @@ def _flag_onset(ws: Workspace, params: Parameters, flag: str, v0: float, x0: np.
     v = brentq(metric, a, b, xtol=XTOL, rtol=1e-12)
     near = min(states, key=lambda s: abs(s - v))
     return v, states[near]
+
+
+#: km/h: the flag's measure must change sign across this interval around the speed
+#: Newton's method gives, so that the answer is within it of the measure's root
+FLAG_CHECK = 0.8 * XTOL
+
+
+def _flag_newton_onset(ws: Workspace, params: Parameters, flag: str, v0: float,
+                       x0: np.ndarray, lo: float, top: float
+                       ) -> tuple[float, np.ndarray] | None:
+    """The speed where ``flag``'s measure (:func:`railhunt.critical.flag_metric`)
+    vanishes near the previous first speed ``v0``, by Newton's method in compiled code
+    on the equilibrium and the measure of the wheelset that raised the flag there
+    (:func:`railhunt.hopfsystem.flag_newton`), with the state there; None where it does
+    not converge within ``FLAG_WINDOW`` of ``v0`` and the range, or the measure (over
+    every wheelset, on the equilibria ``FLAG_CHECK`` below and above, solved to the
+    search's tolerance by :func:`railhunt.hopfsystem.flag_check`) does not change sign
+    from below to above: the caller's bracket decides."""
+    k = ws.k
+    p0 = params.vector(v0 * KMH)
+    x0 = np.ascontiguousarray(x0, dtype=float)
+    if flag == "flange":
+        i = int(ws.lateral[np.argmax(np.abs(x0[ws.lateral]))])
+        args = (hs.FLANGE, i, float(np.sign(x0[i]) or 1.0), float(p0[ws.delta_index]))
+    else:
+        k.beta(x0, p0, ws.b)
+        args = (hs.SATURATED, int(np.argmax(ws.b)), 1.0, 0.0)
+    x, V, status = hs.run(hs.flag_newton, k, ("residual", "jacobian", "beta"), x0, p0, *args,
+                          len(k.creep_names), hopf.MAX_ITER, hopf.SPEED_TOL)
+    v = V / KMH
+    if status != hs.OK or not (max(lo, v0 - FLAG_WINDOW) < v - FLAG_CHECK and
+                               v + FLAG_CHECK < min(top - 2 * XTOL, v0 + FLAG_WINDOW)):
+        return None
+    kind = args[0]
+    # the measure over every wheelset on the equilibria just below and above (solved
+    # to the search's tolerance on the accelerations, RESIDUAL_TOL g)
+    below, above = hs.run(hs.flag_check, k, ("residual", "jacobian", "beta"), x,
+                          params.vector(v * KMH), kind, ws.lateral.astype(np.int64),
+                          float(p0[ws.delta_index]), len(k.creep_names), FLAG_CHECK * KMH,
+                          RESIDUAL_TOL * float(p0[ws.g_index]))
+    if not below < 0 < above:
+        return None
+    return v, x
 
 
 def _result(ws, before: CriticalResult, params: Parameters, crossings, fold, flags,
