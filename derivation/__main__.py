@@ -2,6 +2,7 @@
 
     python -m derivation generate [--out DIR]
     python -m derivation latex --dof {6,14,20,21} --creep {linear,nonlinear} [--document]
+        [--equations {paper,consistent}] [--contact {tread,flange}]
     python -m derivation audit [--out DIR] [--no-speeds]
 """
 
@@ -13,7 +14,7 @@ import time
 from pathlib import Path
 
 from derivation.lowering import UnknownSymbolError
-from derivation.model import CREEPS, DOFS, EQUATIONS
+from derivation.model import CONTACTS, CREEPS, DOFS, EQUATIONS
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -29,6 +30,7 @@ def _parser() -> argparse.ArgumentParser:
     lx.add_argument("--document", action="store_true",
                     help="print a complete, compilable LaTeX document")
     lx.add_argument("--equations", choices=EQUATIONS, default="paper")
+    lx.add_argument("--contact", choices=CONTACTS, default="tread")
     au = sub.add_parser("audit", help="check the paper's equations; write audit.md/json")
     au.add_argument("--out", type=Path, default=None,
                     help="output folder (default: generated/ of this repository)")
@@ -55,8 +57,8 @@ def main(argv: list[str] | None = None) -> int:
 
 def _latex(args) -> int:
     from derivation import latex
-    text = latex.document(args.dof, args.creep, args.equations) if args.document else \
-        latex.fragment(args.dof, args.creep, args.equations)
+    text = latex.document(args.dof, args.creep, args.equations, args.contact) \
+        if args.document else latex.fragment(args.dof, args.creep, args.equations, args.contact)
     sys.stdout.write(text)
     return 0
 

@@ -233,3 +233,20 @@ _add("M_szc", "34", "M_{szc}",
      -4 * Ksy * _psc * Lc**2 - 4 * Csy * _pscd * Lc**2
      - 2 * Ksx * b2**2 * (2 * _psc - _ps1 - _ps2) - 2 * Csx * b3**2 * (2 * _pscd - _ps1d - _ps2d)
      - 2 * Ksy * Lc * (-_y1 - _y2) - 2 * Csy * Lc * (-_y1d - _y2d), note="E7")
+
+# --- Flange contact: beyond the paper (MODEL.md, "Flange contact") ------------------
+# The dead-band lateral spring of the bifurcation studies of railway bogies: a force on
+# each wheelset's lateral equation, (36) or (38), and nowhere else. The clearance
+# includes its boundary: at |y| = delta exactly the force and its derivative are those
+# of the inside (0), so a state on the boundary is taken as still in tread contact.
+
+#: the equation label of the flange terms (they have no number in the paper)
+FLANGE_EQ = "flange"
+Kr, delta = P["Kr"], P["delta"]
+for i in TRUCKS:
+    for j in WHEELSETS:
+        ij = f"{i}{j}"
+        y = q(f"y_w{ij}")
+        _add(f"e_fl{ij}", FLANGE_EQ, rf"e_{{fl{ij}}}",
+             sp.Piecewise((y - delta, y > delta), (y + delta, y < -delta), (0, True)))
+        _add(f"F_fl{ij}", FLANGE_EQ, rf"F_{{fl{ij}}}", -Kr * sym(f"e_fl{ij}"))

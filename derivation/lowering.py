@@ -356,6 +356,7 @@ class LoweredModule:
     dof: int
     creep: str
     equations: str
+    contact: str
     state_names: tuple[str, ...]
     param_names: tuple[str, ...]
     creep_names: tuple[str, ...]
@@ -413,7 +414,8 @@ def lower(model: ModelDescription) -> LoweredModule:
     djv_inter, djv_entries = total_derivatives(inter + jv_inter, jv, model.params)
     djvdp = schedule(model, _matrix_targets(djv_entries), inter + jv_inter + djv_inter,
                      zero_fill=_ZERO_MATRIX, vectors=(("v", v),))
-    return LoweredModule(model.name, model.dof, model.creep, model.equations, model.state_names,
+    return LoweredModule(model.name, model.dof, model.creep, model.equations, model.contact,
+                         model.state_names,
                          model.param_names, model.creep_names, model.norm_names, residual,
                          jacobian, beta, norms, B, C, dfdp, djvdp,
                          len(entries), tuple((e.row, e.col) for e in entries))

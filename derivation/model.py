@@ -26,6 +26,9 @@ CREEPS = ("linear", "nonlinear")
 #: "paper": the printed suspension forces (24)-(34); "consistent": the same model with
 #: suspension forces from potential energy and dissipation (derivation.consistent)
 EQUATIONS = ("paper", "consistent")
+#: "tread": the paper's tread contact only; "flange": with the dead-band lateral flange
+#: force of each wheelset (MODEL.md, "Beyond the paper: flange contact")
+CONTACTS = ("tread", "flange")
 
 _REMOVED_14 = {"z_t1", "phi_t1", "z_t2", "phi_t2", "z_c", "phi_c"}
 
@@ -115,15 +118,18 @@ def _wheelset_motions(i: int, j: int, alpha: sp.Expr, eqs: tuple[str, str]) -> l
     return [lateral, yaw]
 
 
-def motions(creep: str, equations: str = "paper") -> dict[str, Motion]:
+def motions(creep: str, equations: str = "paper", contact: str = "tread") -> dict[str, Motion]:
     """Every equation of motion of the 21-DOF model, by coordinate.
 
     With ``equations="consistent"`` each printed suspension force or moment is replaced
     by the generalised force of :mod:`derivation.consistent` on the same coordinate.
+    With ``contact="flange"`` the flange force ``F_fl_ij`` of each wheelset is added to
+    its lateral equation, (36) or (38), and nowhere else.
     """
     _check_creep(creep)
     if equations not in EQUATIONS:
         raise ValueError(f"unknown equation set {equations!r}; choose from {EQUATIONS}")
+    _check_contact(contact)
     out: dict[str, Motion] = {}
     for i in TRUCKS:
         for j in WHEELSETS:
@@ -131,6 +137,10 @@ def motions(creep: str, equations: str = "paper") -> dict[str, Motion]:
                 pair = _wheelset_motions(i, j, alpha_symbol(i, j), ("36", "37"))
             else:
                 pair = _wheelset_motions(i, j, sp.Integer(1), ("38", "39"))
+            if contact == "flange":
+                lat = pair[0]
+                pair[0] = Motion(lat.coord, lat.eq, lat.lhs, lat.rhs + sym(f"F_fl{i}{j}"),
+                                 "flange")
             out.update({m.coord: m for m in pair})
     out.update({m.coord: m for m in _body_motions()})
     if equations == "consistent":
@@ -166,7 +176,7 @@ class ModelDescription:
 
     Attributes:
         name: module name, e.g. ``dof20_nonlinear`` or ``dof20_nonlinear_consistent``.
-        dof, creep, equations: which model.
+        dof, creep, equations, contact: which model.
         states: state symbols ``x = [q; qdot]``.
         params: kernel parameter symbols, in kernel order.
         intermediates: ordered intermediate definitions.
@@ -183,6 +193,7 @@ class ModelDescription:
     dof: int
     creep: str
     equations: str
+    contact: str
     states: tuple[sp.Symbol, ...]
     params: tuple[sp.Symbol, ...]
     intermediates: tuple[Intermediate, ...]
@@ -207,6 +218,11 @@ class ModelDescription:
         for item in reversed(self.intermediates):
             out = [e.xreplace({item.symbol: item.expr}) for e in out]
         return out
+
+
+def _check_contact(contact: str) -> None:
+    if contact not in CONTACTS:
+        raise ValueError(f"unknown contact {contact!r}; choose from {', '.join(CONTACTS)}")
 
 
 def _check_creep(creep: str) -> None:
@@ -254,15 +270,39 @@ def _creep_intermediates(i: int, j: int) -> list[Intermediate]:
     return items
 
 
-def module_name(dof: int, creep: str, equations: str = "paper") -> str:
-    return f"dof{dof}_{creep}" + ("" if equations == "paper" else f"_{equations}")
+def _flange_intermediates(i: int, j: int) -> list[Intermediate]:
+    """The penetration ``e_fl_ij`` of wheelset ij beyond the flange clearance (0 inside),
+    with its exact piecewise derivatives: ``de/dy = H`` (1 beyond the clearance, 0
+    inside) and ``de/ddelta = -D`` (D = +1 beyond +delta, -1 beyond -delta, 0 inside).
+    H and D are piecewise constant (their derivatives are 0), so every higher
+    derivative of the force is 0 on both sides. At ``|y| = delta`` exactly the inside
+    branch holds (the conditions are strict): force, H and D are 0 there."""
+    ij = f"{i}{j}"
+    y, delta = q(f"y_w{ij}"), P["delta"]
+    pen = LIBRARY[f"e_fl{ij}"]
+    H = sp.Symbol(f"H_fl{ij}", real=True)
+    D = sp.Symbol(f"D_fl{ij}", real=True)
+    one, zero = sp.Integer(1), sp.Integer(0)
+    return [
+        Intermediate(H, sp.Piecewise((one, y > delta), (one, y < -delta), (zero, True)),
+                     pen.eq, partials=()),
+        Intermediate(D, sp.Piecewise((one, y > delta), (-one, y < -delta), (zero, True)),
+                     pen.eq, partials=()),
+        Intermediate(pen.symbol, pen.expr, pen.eq, partials=((y, H), (delta, -D))),
+    ]
 
 
-def build_model(dof: int, creep: str, equations: str = "paper") -> ModelDescription:
+def module_name(dof: int, creep: str, equations: str = "paper", contact: str = "tread") -> str:
+    return (f"dof{dof}_{creep}" + ("" if equations == "paper" else f"_{equations}")
+            + ("" if contact == "tread" else f"_{contact}"))
+
+
+def build_model(dof: int, creep: str, equations: str = "paper",
+                contact: str = "tread") -> ModelDescription:
     """Assemble the ``dof``-DOF model with ``creep`` creep from the 21-DOF equations.
 
     Raises:
-        ValueError: for an unknown ``dof`` or ``creep``.
+        ValueError: for an unknown ``dof``, ``creep``, ``equations`` or ``contact``.
     """
     if dof not in MODEL_COORDINATES:
         raise ValueError(f"unknown model size {dof}; choose from {DOFS}")
@@ -270,8 +310,9 @@ def build_model(dof: int, creep: str, equations: str = "paper") -> ModelDescript
     coords = MODEL_COORDINATES[dof]
     removed = [c for c in COORDINATES_21 if c not in coords]
     zero = {s: sp.Integer(0) for c in removed for s in (q(c), qd(c))}
-    all_motions = motions(creep, equations)
-    keep = frozenset(f"alpha_{i}{j}" for i in TRUCKS for j in WHEELSETS)
+    all_motions = motions(creep, equations, contact)
+    keep = frozenset([f"alpha_{i}{j}" for i in TRUCKS for j in WHEELSETS]
+                     + [f"e_fl{i}{j}" for i in TRUCKS for j in WHEELSETS])
 
     accelerations, eqs = [], []
     for c in coords:
@@ -284,10 +325,13 @@ def build_model(dof: int, creep: str, equations: str = "paper") -> ModelDescript
     intermediates: list[Intermediate] = []
     for i, j in wheelsets_of(dof):
         intermediates += _creep_intermediates(i, j)
+        if contact == "flange":
+            intermediates += _flange_intermediates(i, j)
     creep_outputs = tuple(sym(f"beta_{i}{j}") for i, j in wheelsets_of(dof))
     norm_names = tuple(f"Fn_{k}{i}{j}" for i, j in wheelsets_of(dof) for k in "LR")
     return ModelDescription(
-        name=module_name(dof, creep, equations), dof=dof, creep=creep, equations=equations,
+        name=module_name(dof, creep, equations, contact), dof=dof, creep=creep,
+        equations=equations, contact=contact,
         states=tuple([q(c) for c in coords] + [qd(c) for c in coords]),
         params=tuple(P[p.name] for p in KERNEL_PARAMS),
         intermediates=tuple(intermediates), residual=residual, residual_eqs=residual_eqs,

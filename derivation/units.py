@@ -125,6 +125,8 @@ class _Checker:
         raise ValueError(f"cannot take the dimension of {e}")
 
     def terms(self, whole, parts, conds=()) -> Dim:
+        # a literal zero has every dimension (a branch where a force vanishes)
+        parts = [p for p in parts if not (p.is_Number and p == 0)] or parts
         dims = [self.dim(p) for p in parts]
         for c in conds:
             if c not in (sp.true, sp.false):

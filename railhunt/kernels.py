@@ -24,6 +24,9 @@ from railhunt.sourcehash import DERIVATION_DIR, GENERATED_DIR, file_hash, source
 DOFS = (6, 14, 20, 21)
 CREEPS = ("linear", "nonlinear")
 EQUATIONS = ("paper", "consistent")
+#: "tread": the paper's tread contact; "flange": with the dead-band lateral flange force
+#: of each wheelset (docs/model.md, "Flange contact")
+CONTACTS = ("tread", "flange")
 REGENERATE = "run `make generate`"
 
 
@@ -116,6 +119,9 @@ class Kernels:
     #: state indices of the diagonal blocks of the Jacobian's block-triangular form
     #: (its strongly connected components): the eigenvalues are those of the blocks
     blocks: tuple[np.ndarray, ...] = ()
+    #: "tread" or "flange": with "flange" a wheelset beyond the clearance is inside the
+    #: model (the flange force holds it), with "tread" it is outside it
+    contact: str = "tread"
 
     @property
     def n_states(self) -> int:
@@ -126,17 +132,19 @@ class Kernels:
         return len(self.state_names) // 2
 
 
-def module_name(dof: int, creep: str, equations: str = "paper") -> str:
-    return f"dof{dof}_{creep}" + ("" if equations == "paper" else f"_{equations}")
+def module_name(dof: int, creep: str, equations: str = "paper", contact: str = "tread") -> str:
+    return (f"dof{dof}_{creep}" + ("" if equations == "paper" else f"_{equations}")
+            + ("" if contact == "tread" else f"_{contact}"))
 
 
 @lru_cache(maxsize=None)
-def load(dof: int, creep: str, equations: str = "paper") -> Kernels:
-    """The kernels of the ``dof``-DOF model with ``creep`` creep and the ``equations``
-    set ("paper": the printed suspension forces; "consistent": derived from energy).
+def load(dof: int, creep: str, equations: str = "paper", contact: str = "tread") -> Kernels:
+    """The kernels of the ``dof``-DOF model with ``creep`` creep, the ``equations``
+    set ("paper": the printed suspension forces; "consistent": derived from energy) and
+    the ``contact`` model ("tread": the paper's; "flange": with the flange force).
 
     Raises:
-        ValueError: unknown ``dof``, ``creep`` or ``equations``.
+        ValueError: unknown ``dof``, ``creep``, ``equations`` or ``contact``.
         StaleKernelsError: generated/ is missing or stale.
     """
     if dof not in DOFS or isinstance(dof, bool):
@@ -145,20 +153,23 @@ def load(dof: int, creep: str, equations: str = "paper") -> Kernels:
         raise ValueError(f"unknown creep {creep!r}; choose from {', '.join(CREEPS)}")
     if equations not in EQUATIONS:
         raise ValueError(f"unknown equations {equations!r}; choose from {', '.join(EQUATIONS)}")
+    if contact not in CONTACTS:
+        raise ValueError(f"unknown contact {contact!r}; choose from {', '.join(CONTACTS)}")
     man = manifest()
-    name = module_name(dof, creep, equations)
+    name = module_name(dof, creep, equations, contact)
     entry = man["modules"].get(name)
     if entry is None:
         raise StaleKernelsError(f"generated/ has no module {name}: {REGENERATE}")
     module = importlib.import_module(f"generated.{name}")
     if (module.SOURCE_HASH != man["source_hash"] or list(module.STATE_NAMES) != entry["states"]
-            or list(module.NORM_NAMES) != entry.get("creep_norms")):
+            or list(module.NORM_NAMES) != entry.get("creep_norms")
+            or module.CONTACT != entry.get("contact") or module.CONTACT != contact):
         raise StaleKernelsError(f"generated/{name}.py does not match the manifest: {REGENERATE}")
     return Kernels(name, dof, creep, equations, tuple(module.STATE_NAMES), tuple(module.PARAM_NAMES),
                    tuple(module.CREEP_NAMES), tuple(module.NORM_NAMES), module.residual,
                    module.jacobian, module.beta, module.creep_norms, module.B, module.C,
                    module.dfdp, module.djvdp,
-                   diagonal_blocks(module.JACOBIAN_PATTERN, module.N_STATES))
+                   diagonal_blocks(module.JACOBIAN_PATTERN, module.N_STATES), contact)
 
 
 def diagonal_blocks(pattern, n: int) -> tuple[np.ndarray, ...]:
