@@ -30,7 +30,7 @@ FLAG_SATURATED = "saturated"
 
 
 class EquilibriumError(RuntimeError):
-    """No tread-contact equilibrium was found at a speed."""
+    """No equilibrium was found at a speed."""
 
     def __init__(self, speed_kmh: float, residual: float, beta_max: float, reason: str):
         self.speed_kmh, self.residual, self.beta_max = speed_kmh, residual, beta_max
@@ -95,7 +95,8 @@ class Equilibrium:
         iterations: Newton iterations taken.
         beta: beta_ij of each wheelset.
         flags: validity flags: ``flange`` when a wheelset's lateral displacement
-            exceeds the flange clearance ``delta`` (tread contact no longer holds),
+            exceeds the flange clearance ``delta`` (with tread contact: the model no
+            longer holds; with flange contact: the wheelset is in flange contact),
             ``saturated`` when a wheelset's creep is saturated (beta at least 3).
     """
 
@@ -126,6 +127,14 @@ def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
     For ordinary values (``S`` below 1000 g; the Appendix cases give 5 to 60 g) the
     fixed tolerance is the larger one and decides, as it always did.
 
+    With flange contact the residual has a kink at each wheelset's ``|y| = delta``:
+    from a state just inside the clearance, the tread Jacobian's step overshoots a
+    root just beyond it so far (``Kr`` is some 40 times the tread's lateral stiffness)
+    that no damped step descends. Then the step is taken again with the Jacobian of the
+    far side, evaluated where the shortest damped step ended (a choice of the
+    generalised Jacobian, as in semismooth Newton methods); tread-contact models never
+    take this path.
+
     Args:
         ws: workspace of the model.
         p: kernel parameter vector (speed last).
@@ -151,10 +160,11 @@ def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
     res = _scaled(ws.f, n, g)
     if not np.isfinite(res):
         raise NonFiniteError(speed_kmh, "residual")
+    far_side = None  # where to take the Jacobian instead of x (past a flange kink)
     for it in range(max_iter + 1):
         converged = res <= RESIDUAL_TOL
         if not converged:
-            k.jacobian(x, p, ws.J)
+            k.jacobian(x if far_side is None else far_side, p, ws.J)
             A = ws.J[n:, :n]
             # |J| |q| is non-finite exactly when a Jacobian entry is (inf * 0 is NaN)
             with np.errstate(invalid="ignore", over="ignore"):  # told below, as one error
@@ -180,10 +190,14 @@ def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
                 break
             step *= 0.5
         else:
+            if far_side is None and k.contact == "flange":
+                far_side = x.copy()
+                far_side[:n] = x[:n] + MIN_STEP * dq
+                continue
             k.beta(x, p, ws.b)
             raise EquilibriumError(speed_kmh, res, float(ws.b.max(initial=0.0)),
                                    "the line search found no descent")
-        x, res = trial, new
+        x, res, far_side = trial, new, None
     k.beta(x, p, ws.b)
     raise EquilibriumError(speed_kmh, res, float(ws.b.max(initial=0.0)),
                            f"Newton did not converge in {max_iter} iterations")

@@ -24,7 +24,7 @@ EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
 
 #: the Python API's argument names and the flags that give them
-API_FLAGS = {"dof": "--dof", "creep": "--creep", "equations": "--equations",
+API_FLAGS = {"dof": "--dof", "creep": "--creep", "equations": "--equations", "contact": "--contact",
              "track": "--track", "speed_range": "--speed-range"}
 
 
@@ -91,7 +91,8 @@ def _choice_list(kind: str, allowed, cast):
 
 def add_model_args(ap: argparse.ArgumentParser, multiple: bool, default_dof=20,
                    default_creep="nonlinear") -> None:
-    """``--dof``, ``--creep``, ``--track``, ``--set``, ``--params``, ``--speed-range``."""
+    """``--dof``, ``--creep``, ``--equations``, ``--contact``, ``--track``, ``--set``,
+    ``--params``, ``--speed-range``."""
     if multiple:
         ap.add_argument("--dof", type=_choice_list("--dof", kernels.DOFS, int), action="extend",
                         metavar="N[,N...]", help="model sizes: 6, 14, 20, 21 (repeatable)")
@@ -106,6 +107,9 @@ def add_model_args(ap: argparse.ArgumentParser, multiple: bool, default_dof=20,
     ap.add_argument("--equations", choices=kernels.EQUATIONS, default="paper",
                     help="paper: the printed suspension forces (24)-(34) (default); "
                          "consistent: derived from the springs' energy (see the audit)")
+    ap.add_argument("--contact", choices=kernels.CONTACTS, default="tread",
+                    help="tread: the paper's tread contact only (default); flange: with the "
+                         "flange force Kr beyond the clearance delta of each wheelset")
     ap.add_argument("--track", choices=("curved", "tangent"), default="curved",
                     help="curved: the Appendix curve R = 6250 m, phise = 0.0873 rad "
                          "(default); tangent: R = inf, phise = 0")

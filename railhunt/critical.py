@@ -24,7 +24,9 @@ If the equilibrium branch followed from the lowest speed ends (a fold: no equili
 near it above), the search stops there and says so, with the cause only where the last
 equilibrium shows one (saturated creep); the speeds above are not analysed. (A cold start there can still find a far equilibrium, held
 by the gravitational stiffness at lateral displacements of decimetres: its flags say
-the tread-contact model does not hold, and the search does not jump to it.)
+the tread-contact model does not hold, and the search does not jump to it.) With
+``contact="flange"`` the flange force holds each wheelset beyond the clearance, and the
+``flange`` flag means "in flange contact", inside the model.
 """
 
 from __future__ import annotations
@@ -268,16 +270,17 @@ def _flag_onsets(tr: _Tracer, lo: float) -> dict[str, float]:
 
 def search(dof: int, creep: str, params: Parameters,
            speed_range: tuple[float, float] = SPEED_RANGE,
-           equations: str = "paper", hopf_points: bool = True) -> CriticalResult:
+           equations: str = "paper", hopf_points: bool = True,
+           contact: str = "tread") -> CriticalResult:
     """Every interval of instability of the model within ``speed_range`` (km/h); see
     :func:`traced_search`."""
-    return traced_search(dof, creep, params, speed_range, equations, hopf_points)[0]
+    return traced_search(dof, creep, params, speed_range, equations, hopf_points, contact)[0]
 
 
 def traced_search(dof: int, creep: str, params: Parameters,
                   speed_range: tuple[float, float] = SPEED_RANGE,
-                  equations: str = "paper", hopf_points: bool = True
-                  ) -> tuple[CriticalResult, "_Tracer"]:
+                  equations: str = "paper", hopf_points: bool = True,
+                  contact: str = "tread") -> tuple[CriticalResult, "_Tracer"]:
     """Every interval of instability of the model within ``speed_range`` (km/h).
 
     With ``hopf_points`` (the default) each crossing is refined on the Hopf system and
@@ -294,9 +297,9 @@ def traced_search(dof: int, creep: str, params: Parameters,
         NonFiniteError: (an EquilibriumError) if a kernel overflows at any speed.
     """
     lo, hi = speed_range
-    ws = Workspace(kernels.load(dof, creep, equations))
+    ws = Workspace(kernels.load(dof, creep, equations, contact))
     tr = _Tracer(ws, params)
-    result = CriticalResult(dof, creep, params, (lo, hi), equations)
+    result = CriticalResult(dof, creep, params, (lo, hi), equations, contact=contact)
     crossings: list[tuple[float, float, bool]] = []  # (bracket, becomes unstable)
 
     v, eq = lo, tr.solve(lo)
@@ -393,7 +396,8 @@ def onset_interval(ws: Workspace, cross: Crossing) -> Interval:
 def critical_speed(dof: int = 20, creep: str = "nonlinear", params=None,
                    track: str | None = None,
                    speed_range: tuple[float, float] | None = SPEED_RANGE,
-                   equations: str = "paper", hopf_points: bool = True) -> CriticalResult:
+                   equations: str = "paper", hopf_points: bool = True,
+                   contact: str = "tread") -> CriticalResult:
     """The critical hunting speed and every interval of instability.
 
     Args:
@@ -410,6 +414,8 @@ def critical_speed(dof: int = 20, creep: str = "nonlinear", params=None,
         hopf_points: refine each crossing on the Hopf system (with ``l1`` and its
             criticality) and the end of the branch on the fold system (the default);
             False for the plain search (see :func:`traced_search`).
+        contact: "tread" (the paper's tread contact) or "flange" (with the flange
+            force beyond the clearance: being there is then inside the model).
 
     Returns:
         A :class:`CriticalResult`.
@@ -420,19 +426,21 @@ def critical_speed(dof: int = 20, creep: str = "nonlinear", params=None,
             overflow (:class:`~railhunt.analysis.NonFiniteError`).
     """
     dof, creep, equations = inputs.model(dof, creep, equations)
+    contact = inputs.contact(contact)
     lo, hi = inputs.speed_range(speed_range)
     return search(dof, creep, inputs.parameters(params, track), (lo, hi), equations,
-                  bool(hopf_points))
+                  bool(hopf_points), contact)
 
 
 def iter_scan(dof: int = 20, creep: str = "nonlinear", params=None, track: str | None = None,
-              speeds=None, equations: str = "paper"
+              speeds=None, equations: str = "paper", contact: str = "tread"
               ) -> Iterator[Stability | EquilibriumError]:
     """:func:`scan` one speed at a time (the arguments are checked before the first)."""
     dof, creep, equations = inputs.model(dof, creep, equations)
+    contact = inputs.contact(contact)
     params = inputs.parameters(params, track)
     speeds = np.arange(10.0, 701.0, 10.0) if speeds is None else inputs.speeds(speeds)
-    tr = _Tracer(Workspace(kernels.load(dof, creep, equations)), params)
+    tr = _Tracer(Workspace(kernels.load(dof, creep, equations, contact)), params)
 
     def run():
         for v in speeds:  # each solve starts from the nearest speed solved so far
@@ -444,7 +452,8 @@ def iter_scan(dof: int = 20, creep: str = "nonlinear", params=None, track: str |
 
 
 def scan(dof: int = 20, creep: str = "nonlinear", params=None, track: str | None = None,
-         speeds=None, equations: str = "paper") -> list[Stability | EquilibriumError]:
+         speeds=None, equations: str = "paper", contact: str = "tread"
+         ) -> list[Stability | EquilibriumError]:
     """Stability at each speed (km/h) with continuation: the paper's Fig. 4.
 
     The arguments are those of :func:`critical_speed`; ``speeds`` (default 10 to 700
@@ -452,7 +461,7 @@ def scan(dof: int = 20, creep: str = "nonlinear", params=None, track: str | None
     no equilibrium exists (or a kernel overflows) give the :class:`EquilibriumError`
     instead.
     """
-    return list(iter_scan(dof, creep, params, track, speeds, equations))
+    return list(iter_scan(dof, creep, params, track, speeds, equations, contact))
 
 
 # --- command line ----------------------------------------------------------------------
@@ -473,7 +482,7 @@ def _run(args) -> int:
     params = cli.parameters(args)
     result = critical_speed(args.dof, args.creep, params,
                             speed_range=cli.speed_range(args.speed_range),
-                            equations=args.equations)
+                            equations=args.equations, contact=args.contact)
     if args.json:
         print(json.dumps(result.as_dict(), indent=1))
     else:

@@ -526,7 +526,21 @@ class Criticality:
 
 def smoothness(k, x: np.ndarray, p: np.ndarray) -> tuple[float, str]:
     """The smallest relative distance of the equilibrium to a non-smooth point of the
-    creep law, and which one ("" for a model without one, distance inf)."""
+    creep law or, with flange contact, of the flange force (``| |y| - delta | / delta``
+    over the wheelsets), and which one ("" for a model without one, distance inf)."""
+    found = [(math.inf, "")]
+    if getattr(k, "contact", "tread") == "flange":
+        delta = p[k.param_names.index("delta")]
+        ys = np.array([x[i] for i, name in enumerate(k.state_names[:k.n_coords])
+                       if name.startswith("y_w")])
+        found.append((float(np.min(np.abs(np.abs(ys) - delta))) / delta,
+                      "the flange contact boundary |y| = delta, where the flange force's "
+                      "derivative jumps"))
+    found.append(_creep_smoothness(k, x, p))
+    return min(found, key=lambda item: item[0])
+
+
+def _creep_smoothness(k, x: np.ndarray, p: np.ndarray) -> tuple[float, str]:
     if getattr(k, "creep", "nonlinear") != "nonlinear" or not hasattr(k, "creep_norms"):
         return math.inf, ""
     beta = np.empty(len(k.creep_names))

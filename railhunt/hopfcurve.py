@@ -102,11 +102,12 @@ def kernel_value(params: Parameters, name: str) -> float:
 
 
 def line(dof: int, creep: str, equations: str, points: list[Parameters], name: str,
-         speed_range: tuple[float, float]) -> Iterator[tuple[CriticalResult | Exception, str]]:
+         speed_range: tuple[float, float], contact: str = "tread"
+         ) -> Iterator[tuple[CriticalResult | Exception, str]]:
     """The critical speed results of ``points`` (parameter sets differing only in
     ``name``), in order, each with how it was computed (``search`` or
     ``continuation``). A point whose full search fails yields its exception."""
-    ws = Workspace(kernels.load(dof, creep, equations))
+    ws = Workspace(kernels.load(dof, creep, equations, contact))
     state: _State | None = None
     for params in points:
         if state is not None:
@@ -117,7 +118,8 @@ def line(dof: int, creep: str, equations: str, points: list[Parameters], name: s
             except (Fallback, HopfError, EquilibriumError):
                 pass
         try:
-            result, tr = traced_search(dof, creep, params, speed_range, equations)
+            result, tr = traced_search(dof, creep, params, speed_range, equations,
+                                       contact=contact)
         except EquilibriumError as exc:
             state = None
             yield exc, "search"
@@ -375,7 +377,7 @@ def _result(ws, before: CriticalResult, params: Parameters, crossings, fold, fla
     """The result of a continued point, told as the search tells it."""
     lo, hi = before.speed_range
     result = CriticalResult(before.dof, before.creep, params, before.speed_range,
-                            before.equations)
+                            before.equations, contact=before.contact)
     intervals: list[Interval] = []
     for pt, up, _ in crossings:
         cross = hopf.crossing_at(pt)

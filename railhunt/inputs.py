@@ -60,6 +60,11 @@ def model(dof_, creep, equations) -> tuple[int, str, str]:
             choice("equations", equations, kernels.EQUATIONS))
 
 
+def contact(value) -> str:
+    """The contact model: "tread" (the paper's) or "flange"."""
+    return choice("contact", value, kernels.CONTACTS)
+
+
 def _speed(arg: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ParameterError(f"{arg} must be speeds in km/h (numbers), got {value!r}", arg=arg)

@@ -323,6 +323,7 @@ class ModesResult:
     first_flagged_kmh: dict[str, float]
     namer: Namer = field(repr=False, default=None)
     crossing_list: list[dict] = field(default_factory=list)
+    contact: str = "tread"
 
     @property
     def n_modes(self) -> int:
@@ -414,6 +415,7 @@ class ModesResult:
         up = [c for c in cross if c["becomes"] == "unstable"]
         return {
             "dof": self.dof, "creep": self.creep, "equations": self.equations,
+            "contact": self.contact,
             "speed_range_kmh": list(self.speed_range), "step_kmh": self.step,
             "speeds_analysed": len(self.speeds),
             "analysed_up_to_kmh": _g(self.speeds[-1]),
@@ -474,7 +476,8 @@ def modes_against_speed(dof: int = 20, creep: str = "nonlinear", params=None,
                         speed_range: tuple[float, float] = (10.0, 700.0),
                         step: float = DEFAULT_STEP, equations: str = "paper",
                         track: str = "curved",
-                        mac_threshold: float = MAC_THRESHOLD) -> ModesResult:
+                        mac_threshold: float = MAC_THRESHOLD,
+                        contact: str = "tread") -> ModesResult:
     """Every eigenvalue and eigenvector at each speed of the grid, tracked and named.
 
     The equilibrium branch is followed from the lowest speed; where it ends (a fold at
@@ -488,7 +491,7 @@ def modes_against_speed(dof: int = 20, creep: str = "nonlinear", params=None,
     if not isinstance(params, Parameters):
         params = Parameters(dict(params or {}), track)
     lo, hi = speed_range
-    k = kernels.load(dof, creep, equations)
+    k = kernels.load(dof, creep, equations, contact)
     ws = Workspace(k)
     p0 = params.vector(lo * KMH)
     namer = Namer.for_model(k.state_names, k.param_names, p0)
@@ -515,7 +518,8 @@ def _result(dof, creep, equations, params, speed_range, step, k, namer, tr, solv
     flagged = {f: _g(v) for f, v in sorted(solver.flags.items(), key=lambda kv: kv[1])}
     result = ModesResult(dof, creep, equations, params, speed_range, step,
                          tuple(k.state_names[:n]), np.array([s.speed for s in snaps]), lam,
-                         vec, names, dominant, [s.extra.x for s in snaps], tr, flagged, namer)
+                         vec, names, dominant, [s.extra.x for s in snaps], tr, flagged, namer,
+                         contact=k.contact)
     result.crossing_list = _find_crossings(result)
     return result
 
@@ -526,7 +530,7 @@ def _followed_to(result: ModesResult, i: int, v: float) -> Snapshot:
                      np.sqrt(result.namer.inertia))
     if v == start.speed:
         return start
-    k = kernels.load(result.dof, result.creep, result.equations)
+    k = kernels.load(result.dof, result.creep, result.equations, result.contact)
     solver = _Continuation(Workspace(k), result.params, result.namer, start.weights)
     solver.known = [(start.speed, result.equilibria[i])]
     tr = track_modes(solver, [start.speed, v], result.track.threshold, result.track.min_step,

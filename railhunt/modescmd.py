@@ -64,6 +64,7 @@ def summary(result: ModesResult, d: dict | None = None) -> str:
     d = result.as_dict() if d is None else d
     v = result.params.values
     eqs = "" if result.equations == "paper" else f", {result.equations} equations"
+    eqs += "" if result.contact == "tread" else f", {result.contact} contact"
     lines = [f"{result.dof}-DOF, {result.creep} creep{eqs}, R = {v['R']:g} m, "
              f"phise = {v['phise']:g} rad: {result.n_modes} modes tracked at "
              f"{len(result.speeds)} speeds, {result.speeds[0]:g} to {result.speeds[-1]:g} km/h "
@@ -122,7 +123,7 @@ def _run(args) -> int:
             if path.exists() and not path.is_file():
                 raise ParameterError(f"{path} exists and is not a file")
         result = modes.modes_against_speed(args.dof, args.creep, params, (lo, hi), step,
-                                     args.equations)
+                                           args.equations, contact=args.contact)
         snap = None if shape is None else modes_at(result, shape)
     except BaseException:
         if not existed and not any(args.out.iterdir()):

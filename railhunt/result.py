@@ -9,9 +9,10 @@ A result says what the model can and cannot tell:
 - the validity **flags** of the equilibria (``flange``, ``saturated``) with the lowest
   speed analysed at which each appears (``first_flagged_kmh``) and those raised at
   every speed analysed (``flags_throughout``);
-- the **status**: ``outside-model`` when a wheelset is beyond the flange clearance at
-  every speed analysed (the tread-contact equations never hold, so whatever the
-  eigenvalues say is not about the vehicle), else ``unstable``,
+- the **status**: ``outside-model`` when, with tread contact, a wheelset is beyond the
+  flange clearance at every speed analysed (the tread-contact equations never hold, so
+  whatever the eigenvalues say is not about the vehicle; with flange contact the flange
+  force is part of the model and this status does not apply), else ``unstable``,
   ``unstable-below-range``, ``stable`` or ``no-equilibrium``;
 - where the equilibrium branch ends, what was observed there and, only where the
   state shows it, why (saturated creep at the last equilibrium).
@@ -37,6 +38,14 @@ STATUSES = ("unstable", "unstable-below-range", "stable", "no-equilibrium", "out
 FLAG_TEXT = {"flange": "a wheelset's lateral displacement exceeds the flange clearance "
                        "(tread contact invalid)",
              "saturated": "creep saturated (beta >= 3)"}
+#: the flags' meaning with flange contact, where being beyond the clearance is modelled
+FLAG_TEXT_FLANGE = dict(FLAG_TEXT, flange="a wheelset is in flange contact (beyond the "
+                                          "flange clearance; the flange force holds it)")
+
+
+def flag_text(flag: str, contact: str = "tread") -> str:
+    """What a validity flag means with the ``contact`` model."""
+    return (FLAG_TEXT_FLANGE if contact == "flange" else FLAG_TEXT)[flag]
 
 
 def kind_of(frequency_hz: float) -> str:
@@ -131,6 +140,7 @@ class CriticalResult:
     params: Parameters
     speed_range: tuple[float, float]
     equations: str = "paper"
+    contact: str = "tread"
     vcr_kmh: float | None = None
     frequency_hz: float | None = None
     mode: tuple[str, ...] = ()
@@ -164,11 +174,12 @@ class CriticalResult:
 
     @property
     def status(self) -> str:
-        """``outside-model`` when a wheelset is beyond the flange clearance at every
-        speed analysed; else ``unstable``; ``unstable-below-range`` when already
+        """``outside-model`` when, with tread contact, a wheelset is beyond the flange
+        clearance at every speed analysed (never with flange contact, which models it);
+        else ``unstable``; ``unstable-below-range`` when already
         unstable at the lower end of the range (Vcr is then at most ``vcr_kmh``);
         ``stable``; ``no-equilibrium`` (the branch ends before any instability)."""
-        if FLAG_FLANGE in self.flags_throughout:
+        if FLAG_FLANGE in self.flags_throughout and self.contact == "tread":
             return "outside-model"
         if self.vcr_kmh is not None:
             return "unstable-below-range" if self.intervals[0].from_range_start else "unstable"
@@ -198,6 +209,7 @@ class CriticalResult:
         """One paragraph for people."""
         lo, _ = self.speed_range
         eqs = "" if self.equations == "paper" else f", {self.equations} equations"
+        eqs += "" if self.contact == "tread" else f", {self.contact} contact"
         lines = [f"{self.dof}-DOF, {self.creep} creep{eqs}, "
                  f"R = {self.params.values['R']:g} m, phise = {self.params.values['phise']:g} rad:"]
         if self.status == "outside-model":
@@ -238,7 +250,7 @@ class CriticalResult:
                          f"above){cause}; higher speeds not analysed")
         for flag, v in self.first_flagged_kmh.items():
             every = " (at every speed analysed)" if flag in self.flags_throughout else ""
-            lines.append(f"  from {v:.2f} km/h{every}: {FLAG_TEXT[flag]}")
+            lines.append(f"  from {v:.2f} km/h{every}: {flag_text(flag, self.contact)}")
         assumed = self.params.assumed()
         if assumed:
             lines.append(f"  assumed values (not in the paper): {', '.join(assumed)}")
@@ -247,7 +259,7 @@ class CriticalResult:
     def as_dict(self) -> dict:
         return {
             "dof": self.dof, "creep": self.creep, "equations": self.equations,
-            "status": self.status,
+            "contact": self.contact, "status": self.status,
             "vcr_kmh": _r(self.vcr_kmh),
             "kind": self.kind,
             "frequency_hz": None if self.frequency_hz is None else round(self.frequency_hz, 4),

@@ -37,10 +37,11 @@ PLOT = "sample.png"
 
 def compute_design(index: int, values: tuple[float, ...], names: tuple[str, ...], base: dict,
                    dof: int, creep: str, track: str, speed_range: tuple[float, float],
-                   equations: str) -> dict:
+                   equations: str, contact: str = "tread") -> dict:
     """One design: its row of results.csv (never raises for a failed equilibrium)."""
-    row = compute_point(Point(dof, creep, values), names, base, track, speed_range, equations)
-    del row["dof"], row["creep"]  # one model per sample, in sample.json
+    row = compute_point(Point(dof, creep, values), names, base, track, speed_range, equations,
+                        contact)
+    del row["dof"], row["creep"], row["contact"]  # one model per sample, in sample.json
     return {"design": str(index), **row}
 
 
@@ -106,6 +107,7 @@ def _record(args, dists, n, seed, params, speed_range) -> dict:
             "n": n, "seed": seed, "design": args.design,
             "dist": {d.name: d.describe() for d in dists},
             "dof": args.dof, "creep": args.creep, "equations": args.equations,
+            "contact": args.contact,
             "track": args.track, "speed_range_kmh": list(speed_range),
             "params": {k: v for k, v in params.as_dict().items() if k not in sampled},
             "assumed": [k for k in params.assumed() if k not in sampled],
@@ -139,7 +141,7 @@ def _run(args) -> int:
         base = dict(params.overrides)
         items = [((str(i), *(repr(v) for v in vals)),
                   (i, vals, names, base, args.dof, args.creep, args.track, speed_range,
-                   args.equations))
+                   args.equations, args.contact))
                  for i, vals in enumerate(values)]
         record["executor"] = executor.describe()
         rows, code = study.run(record, items, compute_design, executor, args.resume,

@@ -44,10 +44,12 @@ def row(v: float, r) -> dict:
             "status": "unstable" if r.max_real > 0 else "stable"}
 
 
-def rows(dof: int, creep: str, params, speeds, equations: str = "paper") -> list[dict]:
+def rows(dof: int, creep: str, params, speeds, equations: str = "paper",
+         contact: str = "tread") -> list[dict]:
     """One dict per speed (see :func:`row`)."""
     return [row(v, r) for v, r in
-            zip(speeds, iter_scan(dof, creep, params, speeds=speeds, equations=equations))]
+            zip(speeds, iter_scan(dof, creep, params, speeds=speeds, equations=equations,
+                                  contact=contact))]
 
 
 def _print(results: dict[str, list[dict]], as_json: bool) -> None:
@@ -78,9 +80,11 @@ def _run(args) -> int:
     results: dict[str, list[dict]] = {}
     try:
         for d, c in models:  # filled speed by speed, so that Ctrl-C keeps what is done
-            table = results.setdefault(f"{d}-DOF {c}", [])
+            contact = "" if args.contact == "tread" else f", {args.contact} contact"
+            table = results.setdefault(f"{d}-DOF {c}{contact}", [])
             for v, r in zip(speeds, iter_scan(d, c, params, speeds=speeds,
-                                              equations=args.equations)):
+                                              equations=args.equations,
+                                              contact=args.contact)):
                 table.append(row(v, r))
     except KeyboardInterrupt:
         results = {name: table for name, table in results.items() if table}

@@ -116,7 +116,7 @@ def _run(args) -> int:
     params = cli.parameters(args)
     result = critical_speed(args.dof, args.creep, params,
                             speed_range=cli.speed_range(args.speed_range),
-                            equations=args.equations)
+                            equations=args.equations, contact=args.contact)
     try:
         point = at_critical_speed(result)
     except NoHopfPointError as exc:
@@ -133,7 +133,7 @@ def _run(args) -> int:
     warnings = _validity(result)
     if args.json:
         doc = {"dof": args.dof, "creep": args.creep, "equations": args.equations,
-               "status": result.status, "flags": list(result.flags),
+               "contact": args.contact, "status": result.status, "flags": list(result.flags),
                "first_flagged_kmh": result.as_dict()["first_flagged_kmh"],
                "warnings": warnings,
                "vcr_kmh": round(point.speed_kmh, 6), "omega": round(point.omega, 6),
@@ -167,12 +167,12 @@ def _run(args) -> int:
 
 def _validity(result) -> list[str]:
     """What the result says about the model's validity at Vcr, as warnings."""
-    from railhunt.result import FLAG_TEXT
+    from railhunt.result import flag_text
     out = []
     if result.status == "outside-model":
         out.append(result.outside_model_text())
     for flag in result.flags:
-        out.append(f"at Vcr {FLAG_TEXT[flag]}")
+        out.append(f"at Vcr {flag_text(flag, result.contact)}")
     return out
 
 

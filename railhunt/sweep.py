@@ -45,8 +45,8 @@ SPEC = "sweep.json"
 PLOT = "vcr.png"
 # The options that define the grid (the case). When none of them is given, the case is
 # DEFAULT_CASE's; the others only say how and where to run it.
-CASE_OPTIONS = ("vary", "log", "dof", "creep", "equations", "track", "params", "set",
-                "speed_range")
+CASE_OPTIONS = ("vary", "log", "dof", "creep", "equations", "contact", "track", "params",
+                "set", "speed_range")
 RUN_OPTIONS = ("out", "plot", "jobs", "scheduler", "resume", "quiet", "method")
 METHODS = ("search", "continuation")
 
@@ -173,7 +173,7 @@ RESULT_COLUMNS = ["vcr_kmh", "frequency_hz", "mode", "mode_body", "intervals", "
 
 
 def _columns(axes: list[Axis]) -> list[str]:
-    return ["dof", "creep"] + [a.name for a in axes] + RESULT_COLUMNS
+    return ["dof", "creep", "contact"] + [a.name for a in axes] + RESULT_COLUMNS
 
 
 def _fmt(v) -> str:
@@ -181,34 +181,36 @@ def _fmt(v) -> str:
 
 
 def compute_point(point: Point, names: tuple[str, ...], base: dict, track: str,
-                  speed_range: tuple[float, float], equations: str = "paper") -> dict:
+                  speed_range: tuple[float, float], equations: str = "paper",
+                  contact: str = "tread") -> dict:
     """One grid point: a row of results.csv (never raises for a failed equilibrium or a
     kernel overflow: the row says ``failed`` and why)."""
     params = Parameters(dict(base, **dict(zip(names, point.values))), track)
     try:
         result = critical_speed(point.dof, point.creep, params, speed_range=speed_range,
-                                equations=equations)
+                                equations=equations, contact=contact)
     except EquilibriumError as exc:
         result = exc
-    return result_row(point, names, result)
+    return result_row(point, names, result, contact)
 
 
 def compute_line(points: list[Point], names: tuple[str, ...], base: dict, track: str,
-                 speed_range: tuple[float, float], equations: str = "paper") -> list[dict]:
+                 speed_range: tuple[float, float], equations: str = "paper",
+                 contact: str = "tread") -> list[dict]:
     """The rows of points along the first varied parameter (one model, the second
     varied value fixed), by continuation of the Hopf curves (:mod:`railhunt.hopfcurve`)
     from a full search at the first."""
     from railhunt import hopfcurve
     params = [Parameters(dict(base, **dict(zip(names, p.values))), track) for p in points]
     results = hopfcurve.line(points[0].dof, points[0].creep, equations, params, names[0],
-                             speed_range)
-    return [result_row(p, names, r) for p, (r, _) in zip(points, results)]
+                             speed_range, contact)
+    return [result_row(p, names, r, contact) for p, (r, _) in zip(points, results)]
 
 
-def result_row(point: Point, names: tuple[str, ...], result) -> dict:
+def result_row(point: Point, names: tuple[str, ...], result, contact: str = "tread") -> dict:
     """The row of results.csv of ``point``: its result, or the EquilibriumError that
-    ended its search (``failed``, with why)."""
-    row = {"dof": str(point.dof), "creep": point.creep}
+    ended its search (``failed``, with why), computed with the ``contact`` model."""
+    row = {"dof": str(point.dof), "creep": point.creep, "contact": contact}
     row.update({n: repr(v) for n, v in zip(names, point.values)})
     if isinstance(result, EquilibriumError):
         row.update(dict.fromkeys(RESULT_COLUMNS, ""), status="failed", message=str(result))
@@ -241,7 +243,8 @@ def _spec(args, axes, dofs, creeps, params: Parameters, speed_range) -> dict:
     return {
         "config": {
             "vary": {a.name: list(a.values) for a in axes},
-            "dof": dofs, "creep": creeps, "equations": args.equations, "track": args.track,
+            "dof": dofs, "creep": creeps, "equations": args.equations,
+            "contact": args.contact, "track": args.track,
             "speed_range_kmh": list(speed_range),
             "params": {n: v for n, v in params.as_dict().items() if n not in varied},
             "assumed": [n for n in params.assumed() if n not in varied],
@@ -291,7 +294,8 @@ def _run(given) -> int:
         points = [Point(d, c, tuple(vals)) for d, c, *vals in
                   product(dofs, creeps, *[a.values for a in axes])]
         base = dict(params.overrides)  # compute_point applies the track again
-        items = [(p.key(), (p, names, base, args.track, speed_range, args.equations))
+        items = [(p.key(), (p, names, base, args.track, speed_range, args.equations,
+                            args.contact))
                  for p in points]
         fn, batch = compute_point, None
         if args.method == "continuation":
@@ -386,7 +390,9 @@ def plot(path: Path, rows: list[dict], axes: list[Axis], dofs, creeps,
             by_second = {s: [point(r) for r in rows if r["dof"] == str(d) and r["creep"] == c
                              and (s is None or r[names[1]] == repr(s))] for s in seconds}
             series.append((_label(d, c), c != "linear", by_second))
-    models = [f"{'/'.join(map(str, dofs))}-DOF, {'/'.join(creeps)} creep"]
+    contact = config.get("contact", "tread")
+    models = [f"{'/'.join(map(str, dofs))}-DOF, {'/'.join(creeps)} creep"
+              + ("" if contact == "tread" else f", {contact} contact")]
     title = "critical hunting speed: " + pl.case_title(
         models, config.get("equations"), config.get("params"), names)
     notes = vp.Notes(top=float(top), low=float(low), xname=names[0])

@@ -102,10 +102,11 @@ def fig4_grid_text(quick: bool) -> str:
 # --- computing ---------------------------------------------------------------------
 
 def solve_point(dof: int, creep: str, overrides: tuple[tuple[str, float], ...],
-                equations: str = "paper") -> dict:
+                equations: str = "paper", contact: str = "tread") -> dict:
     """One critical speed search as plain data (a failed equilibrium is data too)."""
     try:
-        return critical_speed(dof, creep, dict(overrides), equations=equations).as_dict()
+        return critical_speed(dof, creep, dict(overrides), equations=equations,
+                              contact=contact).as_dict()
     except EquilibriumError as exc:
         return {"status": "failed", "message": str(exc), "vcr_kmh": None, "intervals": [],
                 "mode_body": None, "frequency_hz": None, "flags": [],
@@ -121,27 +122,29 @@ def tasks(fig: Figure, quick: bool):
                 yield panel, curve, float(x), tuple(sorted(overrides.items()))
 
 
-def compute(figs: list[Figure], quick: bool, jobs: int, equations: str = "paper") -> dict:
+def compute(figs: list[Figure], quick: bool, jobs: int, equations: str = "paper",
+            contact: str = "tread") -> dict:
     """Every point of every figure: {(fig, panel, curve, x): result}."""
     todo = [(f.name, *t) for f in figs for t in tasks(f, quick)]
-    unique = sorted({(c.dof, c.creep, o, equations) for _, _, c, _, o in todo},
+    unique = sorted({(c.dof, c.creep, o, equations, contact) for _, _, c, _, o in todo},
                     key=lambda t: (t[0], t[1], repr(t[2])))
     if jobs > 1:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
             results = dict(zip(unique, pool.map(solve_point, *zip(*unique), chunksize=4)))
     else:
         results = {u: solve_point(*u) for u in unique}
-    return {(fn, panel, c, x): results[(c.dof, c.creep, o, equations)]
+    return {(fn, panel, c, x): results[(c.dof, c.creep, o, equations, contact)]
             for fn, panel, c, x, o in todo}
 
 
-def compute_fig4(quick: bool, equations: str = "paper") -> list[dict]:
+def compute_fig4(quick: bool, equations: str = "paper", contact: str = "tread") -> list[dict]:
     """Max real part against speed, 6/14/20 DOF, both creep models (NaN: no equilibrium)."""
     speeds = np.arange(SPEED_RANGE[0], SPEED_RANGE[1] + 1e-9, fig4_step(quick))
     rows = []
     for d in FIG4_DOFS:
         for c in ("linear", "nonlinear"):
-            res = scan(d, c, Parameters(), speeds=speeds, equations=equations)
+            res = scan(d, c, Parameters(), speeds=speeds, equations=equations,
+                       contact=contact)
             ys = [np.nan if isinstance(r, EquilibriumError) else r.max_real for r in res]
             rows += [{"dof": d, "creep": c, "speed_kmh": float(v), "max_real": y}
                      for v, y in zip(speeds, ys)]

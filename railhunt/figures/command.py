@@ -43,6 +43,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--jobs", type=int, default=2, help="local processes (default 2)")
     ap.add_argument("--equations", choices=kernels.EQUATIONS, default="paper",
                     help="the equation set (default paper)")
+    ap.add_argument("--contact", choices=kernels.CONTACTS, default="tread",
+                    help="the contact model (default tread, the paper's; flange: with the "
+                         "flange force beyond the clearance)")
     return ap
 
 
@@ -55,24 +58,24 @@ def _run(args) -> int:
     if args.jobs < 1:
         raise ParameterError(f"--jobs must be at least 1, got {args.jobs}")
     cli.check_writable(args.out)
-    now = report.settings(args.quick, args.equations)
+    now = report.settings(args.quick, args.equations, args.contact)
     old = report.existing(args.out, names, now)  # refuses a report it cannot merge into
     command = " ".join(["python -m railhunt.figures", *args.argv])
     start = time.perf_counter()
     figs = [FIGURES[n] for n in names if n != "fig4"]
-    points = compute(figs, args.quick, args.jobs, args.equations)
+    points = compute(figs, args.quick, args.jobs, args.equations, args.contact)
     by_figure = {}
     if "fig4" in names:
-        rows = compute_fig4(args.quick, args.equations)
+        rows = compute_fig4(args.quick, args.equations, args.contact)
         write_fig4_csv(args.out / "fig4.csv", rows)
-        plot_fig4(args.out / "fig4.png", rows, args.equations)
+        plot_fig4(args.out / "fig4.png", rows, args.equations, args.contact)
         by_figure["fig4"] = fig4_claims(rows)
     not_drawn = []
     for f in figs:
         write_csv(args.out / f"{f.name}.csv", f, points, args.quick)
         not_drawn += [f"{f.name}.png: not drawn: {t}" for t in
                       plot_figure(args.out / f"{f.name}.png", f, points, args.quick,
-                                  args.equations)]
+                                  args.equations, args.contact)]
     found = claims(Data(points, args.quick), {f.name for f in figs})
     for f in figs:
         by_figure[f.name] = [c for c in found if c.figure == f.name]

@@ -24,7 +24,7 @@ def vcr_point(x: float, r: dict) -> vp.VcrPoint:
 
 
 def plot_figure(path: Path, fig: Figure, points: dict, quick: bool,
-                equations: str = "paper") -> list[str]:
+                equations: str = "paper", contact: str = "tread") -> list[str]:
     """Write ``figN.png``; return the points that could not be drawn (to be printed)."""
     n = len(fig.panels)
     figure, axes = pl.subplots(1, n, figsize=(max(7.8, 6.4 * n), 5.8), squeeze=False,
@@ -38,14 +38,16 @@ def plot_figure(path: Path, fig: Figure, points: dict, quick: bool,
                                        dashed=c.creep != "linear") for c in curves],
                       xscale, notes)
         ax.set_title(f"{fig.name[:3].title()}. {fig.name[3:]} {panel}".strip(), fontsize=10)
-    figure.suptitle(f"{fig.title} ({equations} equations; fixed: {fig.fixed_text()})",
+    model = f"{equations} equations" + ("" if contact == "tread" else f", {contact} contact")
+    figure.suptitle(f"{fig.title} ({model}; fixed: {fig.fixed_text()})",
                     fontsize=9)
     vp.figure_key(figure, notes)
     pl.save(figure, path)
     return notes.not_drawn
 
 
-def plot_fig4(path: Path, rows: list[dict], equations: str = "paper") -> None:
+def plot_fig4(path: Path, rows: list[dict], equations: str = "paper",
+              contact: str = "tread") -> None:
     """Write ``fig4.png`` from :func:`railhunt.figures.cases.compute_fig4`'s rows."""
     series = []
     for d in FIG4_DOFS:
@@ -53,6 +55,6 @@ def plot_fig4(path: Path, rows: list[dict], equations: str = "paper") -> None:
             sel = [r for r in rows if r["dof"] == d and r["creep"] == c]
             series.append((f"{d}-DOF {c}", [r["speed_kmh"] for r in sel],
                            [r["max_real"] for r in sel], c != "linear"))
-    figure = pl.max_real_figure(series, f"Fig. 4: Appendix values, 6250 m curve "
-                                        f"({equations} equations)")
+    model = f"{equations} equations" + ("" if contact == "tread" else f", {contact} contact")
+    figure = pl.max_real_figure(series, f"Fig. 4: Appendix values, 6250 m curve ({model})")
     pl.save(figure, path)

@@ -27,15 +27,20 @@ RECORD = "report.json"
 FORMAT = 1
 
 
-def settings(quick: bool, equations: str) -> dict:
-    """What must agree for two runs' figures to share a report."""
-    return {"quick": quick, "equations": equations,
-            "model_hash": kernels.manifest()["source_hash"]}
+def settings(quick: bool, equations: str, contact: str = "tread") -> dict:
+    """What must agree for two runs' figures to share a report (the contact model only
+    where it is not the paper's tread contact, so earlier records still merge)."""
+    out = {"quick": quick, "equations": equations,
+           "model_hash": kernels.manifest()["source_hash"]}
+    if contact != "tread":
+        out["contact"] = contact
+    return out
 
 
 def _describe(s: dict) -> str:
     return (("quick grids" if s.get("quick") else "full grids")
-            + f", {s.get('equations')} equations, model hash {str(s.get('model_hash'))[:12]}")
+            + f", {s.get('equations')} equations, {s.get('contact', 'tread')} contact, "
+            f"model hash {str(s.get('model_hash'))[:12]}")
 
 
 def existing(out: Path, names: list[str], now: dict) -> dict | None:
@@ -131,7 +136,8 @@ def render(record: dict) -> str:
              f"{env['numpy']}, numba {env['numba']}; model hash `{s['model_hash'][:12]}`)."
              + (" **Quick mode: coarse grids.**" if s["quick"] else ""), "",
              f"Every value is what railhunt's model gives (docs/model.md, `{s['equations']}` "
-             "equations, Appendix A values except as each caption says; assumed values Icy, "
+             f"equations{'' if s.get('contact', 'tread') == 'tread' else ', flange contact'}, "
+             "Appendix A values except as each caption says; assumed values Icy, "
              "hc, Cpx, Cpy, g at their defaults). Vcr is the lowest speed in 10-700 km/h at "
              "which the largest real part of the eigenvalues becomes positive (the paper's "
              "rule). A point marked x has a car-body mode as its first instability "
