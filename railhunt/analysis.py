@@ -128,12 +128,12 @@ def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
     fixed tolerance is the larger one and decides, as it always did.
 
     With flange contact the residual has a kink at each wheelset's ``|y| = delta``:
-    from a state just inside the clearance, the tread Jacobian's step overshoots a
-    root just beyond it so far (``Kr`` is some 40 times the tread's lateral stiffness)
-    that no damped step descends. Then the step is taken again with the Jacobian of the
-    far side, evaluated where the shortest damped step ended (a choice of the
-    generalised Jacobian, as in semismooth Newton methods); tread-contact models never
-    take this path.
+    from a state just inside the clearance, the tread Jacobian's step towards a root
+    beyond it is so long (``Kr`` is some 40 times the tread's lateral stiffness) that
+    even the shortest damped step overshoots into the stiff side. Then the step is
+    taken to just past the first kink on its way (:func:`_kink_step`), where the
+    residual is still that of the near side (it is continuous) and the next Jacobian is
+    the far side's. Tread-contact models never take this path.
 
     Args:
         ws: workspace of the model.
@@ -160,11 +160,10 @@ def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
     res = _scaled(ws.f, n, g)
     if not np.isfinite(res):
         raise NonFiniteError(speed_kmh, "residual")
-    far_side = None  # where to take the Jacobian instead of x (past a flange kink)
     for it in range(max_iter + 1):
         converged = res <= RESIDUAL_TOL
         if not converged:
-            k.jacobian(x if far_side is None else far_side, p, ws.J)
+            k.jacobian(x, p, ws.J)
             A = ws.J[n:, :n]
             # |J| |q| is non-finite exactly when a Jacobian entry is (inf * 0 is NaN)
             with np.errstate(invalid="ignore", over="ignore"):  # told below, as one error
@@ -190,17 +189,36 @@ def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
                 break
             step *= 0.5
         else:
-            if far_side is None and k.contact == "flange":
-                far_side = x.copy()
-                far_side[:n] = x[:n] + MIN_STEP * dq
+            new = _kink_step(ws, x, p, dq, trial, res) if k.contact == "flange" else None
+            if new is not None:
+                x, res = trial, new
                 continue
             k.beta(x, p, ws.b)
             raise EquilibriumError(speed_kmh, res, float(ws.b.max(initial=0.0)),
                                    "the line search found no descent")
-        x, res, far_side = trial, new, None
+        x, res = trial, new
     k.beta(x, p, ws.b)
     raise EquilibriumError(speed_kmh, res, float(ws.b.max(initial=0.0)),
                            f"Newton did not converge in {max_iter} iterations")
+
+
+def _kink_step(ws: Workspace, x, p, dq, trial, res) -> float | None:
+    """The damped step to just past the first flange kink ``|y| = delta`` that ``dq``
+    meets within its length: written into ``trial``, with its scaled residual returned
+    if it descends; None if ``dq`` meets no kink or the step does not descend."""
+    n = ws.k.n_coords
+    y, dy = x[ws.lateral], dq[ws.lateral]
+    delta = p[ws.delta_index]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fractions = np.concatenate([(delta - y) / dy, (-delta - y) / dy])
+    fractions = fractions[np.isfinite(fractions) & (fractions > 0.0) & (fractions < 1.0)]
+    if not fractions.size:
+        return None
+    step = float(fractions.min()) * (1.0 + 1e-9) + 1e-15  # strictly past the kink
+    trial[:n] = x[:n] + step * dq
+    ws.k.residual(trial, p, ws.f)
+    new = _scaled(ws.f, n, p[ws.g_index])
+    return new if np.isfinite(new) and new <= (1.0 - 1e-4 * step) * res else None
 
 
 def _finish(ws: Workspace, x, p, res, it, beta) -> Equilibrium:
