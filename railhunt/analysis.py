@@ -131,9 +131,8 @@ def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
     from a state just inside the clearance, the tread Jacobian's step towards a root
     beyond it is so long (``Kr`` is some 40 times the tread's lateral stiffness) that
     even the shortest damped step overshoots into the stiff side. Then the step is
-    taken to just past the first kink on its way (:func:`_kink_step`), where the
-    residual is still that of the near side (it is continuous) and the next Jacobian is
-    the far side's. Tread-contact models never take this path.
+    taken to just past the first kink on its way, or from there on with the far
+    side's Jacobian (:func:`_kink_step`). Tread-contact models never take this path.
 
     Args:
         ws: workspace of the model.
@@ -203,10 +202,15 @@ def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
 
 
 def _kink_step(ws: Workspace, x, p, dq, trial, res) -> float | None:
-    """The damped step to just past the first flange kink ``|y| = delta`` that ``dq``
-    meets within its length: written into ``trial``, with its scaled residual returned
-    if it descends; None if ``dq`` meets no kink or the step does not descend."""
-    n = ws.k.n_coords
+    """A step across the first flange kink ``|y| = delta`` that ``dq`` meets within its
+    length, written into ``trial``, with its scaled residual returned if it descends
+    (None if ``dq`` meets no kink or neither candidate descends).
+
+    The candidates: the point ``x_k`` just past the kink along ``dq``; else the damped
+    Newton step from ``x_k`` with the Jacobian there, the far side's (the near side's
+    Jacobian is close to singular where its branch would fold beyond the boundary, so
+    its step says little about the far side)."""
+    k, n = ws.k, ws.k.n_coords
     y, dy = x[ws.lateral], dq[ws.lateral]
     delta = p[ws.delta_index]
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -215,10 +219,27 @@ def _kink_step(ws: Workspace, x, p, dq, trial, res) -> float | None:
     if not fractions.size:
         return None
     step = float(fractions.min()) * (1.0 + 1e-9) + 1e-15  # strictly past the kink
-    trial[:n] = x[:n] + step * dq
-    ws.k.residual(trial, p, ws.f)
-    new = _scaled(ws.f, n, p[ws.g_index])
-    return new if np.isfinite(new) and new <= (1.0 - 1e-4 * step) * res else None
+    g = p[ws.g_index]
+    x_k = x.copy()
+    x_k[:n] = x[:n] + step * dq
+    k.residual(x_k, p, ws.f)
+    new = _scaled(ws.f, n, g)
+    if np.isfinite(new) and new <= (1.0 - 1e-4 * step) * res:
+        trial[:] = x_k
+        return new
+    k.jacobian(x_k, p, ws.J)
+    _, _, dq_k, info = dgesv(ws.J[n:, :n], -ws.f[n:])
+    if info != 0 or not np.all(np.isfinite(dq_k)):
+        return None
+    damping = 1.0
+    while damping >= MIN_STEP:
+        trial[:n] = x_k[:n] + damping * dq_k
+        k.residual(trial, p, ws.f)
+        new = _scaled(ws.f, n, g)
+        if np.isfinite(new) and new <= (1.0 - 1e-4 * step) * res:
+            return new
+        damping *= 0.5
+    return None
 
 
 def _finish(ws: Workspace, x, p, res, it, beta) -> Equilibrium:

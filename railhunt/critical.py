@@ -127,10 +127,35 @@ class _Tracer:
         return best[1].x
 
     def solve(self, v: float, x0=None) -> Equilibrium:
+        """The equilibrium at ``v``, from ``x0`` or the state solved nearest. With flange
+        contact the nearest state can lie across flange kinks that Newton's method does
+        not cross from there; then the nearest solved below and above are tried too."""
         p = self.params.vector(v * KMH)
-        eq = equilibrium(self.ws, p, self.nearest(v) if x0 is None else x0)
+        start = self.nearest(v) if x0 is None else x0
+        try:
+            eq = equilibrium(self.ws, p, start)
+        except NonFiniteError:
+            raise
+        except EquilibriumError as exc:
+            if x0 is not None or self.ws.k.contact != "flange":
+                raise
+            eq = self._from_neighbours(v, p, start, exc)
         self.remember(v, eq)
         return eq
+
+    def _from_neighbours(self, v: float, p: np.ndarray, tried: np.ndarray,
+                         error: EquilibriumError) -> Equilibrium:
+        i = bisect_left(self._speeds, v)
+        for j in (i - 1, i):
+            if not 0 <= j < len(self._speeds) or self._known[j][1].x is tried:
+                continue
+            try:
+                return equilibrium(self.ws, p, self._known[j][1].x)
+            except NonFiniteError:
+                raise
+            except EquilibriumError as exc:
+                error = exc
+        raise error
 
     def margin(self, v: float, eq: Equilibrium) -> float:
         return self.rightmost(v, eq)[0]
@@ -161,6 +186,10 @@ class _Tracer:
         """The crossing in ``[a, b]``: bracketed to ``BRACKET_TOL`` by Brent's method,
         refined on the Hopf system, with its criticality; where it is not a Hopf point
         or Newton's method fails, the speed bracketed to ``XTOL``."""
+        if self.ws.k.contact == "flange" and self._contacts(a) != self._contacts(b):
+            jump = self._contact_jump(a, b)
+            if jump is not None:
+                return jump
         v = self.crossing(a, b, BRACKET_TOL)
         eq = self.solve(v)
         p = self.params.vector(v * KMH)
@@ -173,6 +202,25 @@ class _Tracer:
                                   f"Newton's method on the Hopf system left the bracket "
                                   f"{a:.2f} to {b:.2f} km/h; the bracketed speed is kept")
         return replace(cross, speed_kmh=self.crossing(a, b))
+
+
+    def _contacts(self, v: float) -> tuple[bool, ...]:
+        """Which wheelsets are in flange contact (beyond the clearance) at ``v``."""
+        x = self.solve(v).x
+        return tuple(np.abs(x[self.ws.lateral]) > self.params.values["delta"])
+
+    def _contact_jump(self, a: float, b: float) -> Crossing | None:
+        """The crossing in ``[a, b]`` when it is where a wheelset meets (or leaves) the
+        flange: the Jacobian, and with it the eigenvalues, jump there, so the margin
+        changes sign without crossing zero (None if the crossing is elsewhere)."""
+        v = self.crossing(a, b)
+        lo, hi = max(a, v - 2 * XTOL), min(b, v + 2 * XTOL)
+        if self._contacts(lo) == self._contacts(hi):
+            return None
+        return hopf.Crossing(v, None, None, hopf.NON_SMOOTH,
+                             "the eigenvalues jump where a wheelset meets or leaves the "
+                             "flange (|y| = delta): a non-smooth change of stability, not "
+                             "a Hopf point")
 
 
 def _next_step(m: float, rate: float) -> float:

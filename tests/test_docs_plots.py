@@ -37,8 +37,9 @@ def test_the_model_documentation_is_part_of_the_project():
     for section in ("## Coordinates", "## Track", "## Equations", "## What is true"):
         assert section in model
     assert "(parameters.md)" in model  # the parameters are one click away
-    planned = model[model.index("## Planned"):]
-    assert "not in this version" in planned and "### Flange contact (planned)" in planned
+    flange = model[model.index("## Flange contact, beyond the paper (`--contact flange`)"):]
+    assert "planned" not in flange.split("\n## ")[0].lower()  # built, not planned
+    assert "inside branch" in flange and "outside-model" in flange
 
 
 def test_parameters_md_is_what_the_command_prints(capsys):

@@ -217,11 +217,20 @@ def test_beyond_the_clearance_flange_holds_the_wheelset():
 def test_newton_crosses_the_flange_kink():
     """From just inside the clearance to a root just beyond it (the 6-DOF curve near
     462 km/h): the tread Jacobian's step overshoots; the far side's converges."""
-    result = critical_speed(6, "nonlinear", speed_range=(440.0, 470.0), contact="flange")
+    result = critical_speed(6, "nonlinear", speed_range=(440.0, 480.0), contact="flange")
     assert result.first_flagged_kmh["flange"] == pytest.approx(461.8, abs=0.1)
+    assert result.equilibrium_lost_kmh is None  # the branch goes on beyond 464 km/h,
+    # where the front wheelset meets the flange too
     ws = Workspace(kernels.load(6, "nonlinear", contact="flange"))
-    st = stability(ws, Parameters().vector(463.0 * KMH))
-    assert "flange" in st.flags
+    for v in (463.0, 470.0):
+        st = stability(ws, Parameters().vector(v * KMH))
+        assert "flange" in st.flags
+    assert np.all(np.abs(st.equilibrium.x[_lateral(ws.k)]) > Parameters().values["delta"])
+    # the hunting interval ends where the eigenvalues jump at the contact, not at a
+    # Hopf point or a real eigenvalue
+    end = result.intervals[0].end
+    assert end.criticality == "non-smooth" and "flange" in end.note
+    assert end.speed_kmh == pytest.approx(result.first_flagged_kmh["flange"], abs=0.02)
 
 
 # --- the command line -----------------------------------------------------------------
@@ -257,3 +266,31 @@ def test_sweep_names_the_contact(tmp_path, capsys):
     # a journal of flange contact is not resumed as tread contact
     assert sweep.main(args + ["--resume"]) == 2
     assert "contact" in capsys.readouterr().err
+
+
+def test_l1_is_not_smooth_on_the_flange_boundary():
+    from railhunt import hopf
+    k = kernels.load(6, "linear", contact="flange")
+    x, p = _draw(k, np.random.default_rng(4), "inside")
+    delta = p[k.param_names.index("delta")]
+    assert hopf.smoothness(k, x, p)[0] > 0.1  # linear creep: no other non-smooth point
+    x[_lateral(k)[1]] = -delta
+    dist, where = hopf.smoothness(k, x, p)
+    assert dist == 0.0 and "flange" in where
+    assert hopf.smoothness(kernels.load(6, "linear"), x, p) == (np.inf, "")
+
+
+@pytest.mark.derivation
+def test_latex_shows_the_flange_force(capsys):
+    from derivation import latex
+    from derivation.__main__ import main as derivation_main
+    from railhunt.sourcehash import GENERATED_DIR
+    assert derivation_main(["latex", "--dof", "6", "--creep", "linear", "--contact",
+                            "flange"]) == 0
+    text = capsys.readouterr().out
+    assert "\\tag{38; flange}" in text and "\\tag{flange}" in text
+    assert "F_{fl11} = - K_r e_{fl11}" in text and "e_{fl12} = \\begin{cases}" in text
+    assert "_{fl" not in latex.fragment(6, "linear")  # tread contact: no flange term
+    doc = latex.document(21, "nonlinear", contact="flange")
+    assert (GENERATED_DIR / "equations21_flange.tex").read_text() == doc
+    assert derivation_main(["latex", "--contact", "wheel"]) == 2

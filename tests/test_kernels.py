@@ -116,8 +116,10 @@ def test_mirror_symmetry(dof, creep, equations):
 
 def test_manifest_matches_sources():
     man = check_manifest()
-    assert set(man["modules"]) == {kernels.module_name(d, c, e) for d, c, e in MODELS}
+    assert set(man["modules"]) == {kernels.module_name(d, c, e, contact) for d, c, e in MODELS
+                                   for contact in kernels.CONTACTS}
     for entry in man["modules"].values():
+        assert entry["contact"] in kernels.CONTACTS
         names = [p["name"] for p in entry["params"]]
         assert names[-3:] == ["kappa", "phise", "V"]
         assert all({"unit", "default", "source"} <= set(p) for p in entry["params"])

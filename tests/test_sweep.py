@@ -35,7 +35,7 @@ def _rows(path):
 def test_clean_sweep_writes_results_spec_and_plot(clean):
     rows = _rows(clean / "results.csv")
     assert len(rows) == N_POINTS
-    assert list(rows[0])[:4] == ["dof", "creep", "Kpx", "Csx"]
+    assert list(rows[0])[:5] == ["dof", "creep", "contact", "Kpx", "Csx"]
     assert {"vcr_kmh", "frequency_hz", "mode", "flags", "status"} <= set(rows[0])
     assert all(r["status"] in ("unstable", "unstable-below-range", "stable", "no-equilibrium")
                for r in rows)
@@ -121,10 +121,11 @@ def test_resume_refuses_other_settings(clean, tmp_path, capsys):
 def test_failed_point_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):
     real = sweep.critical_speed
 
-    def sometimes_failing(dof, creep, params, speed_range, equations):
+    def sometimes_failing(dof, creep, params, speed_range, equations, contact):
         if params.values["Kpx"] == 8e5:
             raise EquilibriumError(10.0, 0.5, 3.2, "test failure")
-        return real(dof, creep, params, speed_range=speed_range, equations=equations)
+        return real(dof, creep, params, speed_range=speed_range, equations=equations,
+                    contact=contact)
 
     monkeypatch.setattr(sweep, "critical_speed", sometimes_failing)
     assert sweep.main(["--vary", "Kpx=4e5,8e5,1.2e6", "--dof", "6", "--creep", "linear",

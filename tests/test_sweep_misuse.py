@@ -133,7 +133,7 @@ def _check_journal(path: Path, err: str, total: int) -> int:
     assert text.endswith("\n")
     rows = _rows(path)
     header = text.splitlines()[0].split(",")
-    assert header[:4] == ["dof", "creep", "Kpx", "Csx"]
+    assert header[:5] == ["dof", "creep", "contact", "Kpx", "Csx"]
     assert all(None not in r.values() and len(r) == len(header) for r in rows)
     assert f"interrupted: {len(rows)} of {total} points" in err
     assert 1 <= len(rows) < total
