@@ -179,19 +179,11 @@ def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
         _, _, dq, info = dgesv(A, -ws.f[n:])
         if info != 0 or not np.all(np.isfinite(dq)):
             break
-        step, trial = 1.0, x.copy()
-        while step >= MIN_STEP:
-            trial[:n] = x[:n] + step * dq
-            k.residual(trial, p, ws.f)
-            new = _scaled(ws.f, n, g)
-            if np.isfinite(new) and new <= (1.0 - 1e-4 * step) * res:
-                break
-            step *= 0.5
-        else:
-            new = _kink_step(ws, x, p, dq, trial, res) if k.contact == "flange" else None
-            if new is not None:
-                x, res = trial, new
-                continue
+        trial = x.copy()
+        new = _line_search(ws, p, x, dq, trial, res)
+        if new is None and k.contact == "flange":
+            new = _kink_step(ws, x, p, dq, trial, res)
+        if new is None:
             k.beta(x, p, ws.b)
             raise EquilibriumError(speed_kmh, res, float(ws.b.max(initial=0.0)),
                                    "the line search found no descent")
@@ -199,6 +191,22 @@ def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
     k.beta(x, p, ws.b)
     raise EquilibriumError(speed_kmh, res, float(ws.b.max(initial=0.0)),
                            f"Newton did not converge in {max_iter} iterations")
+
+
+def _line_search(ws: Workspace, p, x, dq, trial, res: float) -> float | None:
+    """The longest of the steps ``x + s dq``, ``s = 1, 1/2, ... MIN_STEP``, whose scaled
+    residual is at most ``(1 - 1e-4 s) res``: written into ``trial``, its residual
+    returned (None if none descends)."""
+    n = ws.k.n_coords
+    step = 1.0
+    while step >= MIN_STEP:
+        trial[:n] = x[:n] + step * dq
+        ws.k.residual(trial, p, ws.f)
+        new = _scaled(ws.f, n, p[ws.g_index])
+        if np.isfinite(new) and new <= (1.0 - 1e-4 * step) * res:
+            return new
+        step *= 0.5
+    return None
 
 
 def _kink_step(ws: Workspace, x, p, dq, trial, res) -> float | None:
@@ -231,15 +239,8 @@ def _kink_step(ws: Workspace, x, p, dq, trial, res) -> float | None:
     _, _, dq_k, info = dgesv(ws.J[n:, :n], -ws.f[n:])
     if info != 0 or not np.all(np.isfinite(dq_k)):
         return None
-    damping = 1.0
-    while damping >= MIN_STEP:
-        trial[:n] = x_k[:n] + damping * dq_k
-        k.residual(trial, p, ws.f)
-        new = _scaled(ws.f, n, g)
-        if np.isfinite(new) and new <= (1.0 - 1e-4 * step) * res:
-            return new
-        damping *= 0.5
-    return None
+    trial[:] = x_k
+    return _line_search(ws, p, x_k, dq_k, trial, res)
 
 
 def _finish(ws: Workspace, x, p, res, it, beta) -> Equilibrium:
