@@ -223,13 +223,19 @@ def _kink_step(ws: Workspace, x, p, dq, trial, res) -> float | None:
     delta = p[ws.delta_index]
     with np.errstate(divide="ignore", invalid="ignore"):
         fractions = np.concatenate([(delta - y) / dy, (-delta - y) / dy])
-    fractions = fractions[np.isfinite(fractions) & (fractions > 0.0) & (fractions < 1.0)]
+    # 0 included: a state on the boundary itself belongs to the inside
+    fractions = fractions[np.isfinite(fractions) & (fractions >= 0.0) & (fractions < 1.0)]
     if not fractions.size:
         return None
-    step = float(fractions.min()) * (1.0 + 1e-9) + 1e-15  # strictly past the kink
+    step = float(fractions.min()) * (1.0 + 1e-9)
     g = p[ws.g_index]
     x_k = x.copy()
     x_k[:n] = x[:n] + step * dq
+    # a wheelset on its way out that the step leaves on the boundary: strictly past it
+    y_k = x_k[ws.lateral]
+    leaving = (np.abs(y_k) >= delta * (1.0 - 1e-9)) & (y_k * dy > 0.0)
+    x_k[ws.lateral[leaving]] = np.sign(y_k[leaving]) * np.maximum(np.abs(y_k[leaving]),
+                                                                  delta * (1.0 + 1e-9))
     k.residual(x_k, p, ws.f)
     new = _scaled(ws.f, n, g)
     if np.isfinite(new) and new <= (1.0 - 1e-4 * step) * res:
@@ -256,6 +262,12 @@ def _flags(ws: Workspace, x, p, beta) -> tuple[tuple[str, ...], float]:
     if beta.size and beta.max() >= SATURATION_BETA:
         flags.append(FLAG_SATURATED)
     return tuple(flags), y_max
+
+
+def flange_gap(ws: Workspace, x: np.ndarray, p: np.ndarray) -> float:
+    """How near the nearest wheelset is to its flange kink: ``min | |y| - delta | / delta``."""
+    delta = p[ws.delta_index]
+    return float(np.min(np.abs(np.abs(x[ws.lateral]) - delta))) / delta
 
 
 def flags_at(ws: Workspace, x: np.ndarray, p: np.ndarray) -> tuple[str, ...]:

@@ -44,8 +44,8 @@ from scipy.optimize import brentq
 
 from railhunt import hopf, inputs, kernels
 from railhunt.analysis import (SATURATION_BETA, Equilibrium, EquilibriumError, NonFiniteError,
-                               Stability, Workspace, equilibrium, flags_at, mode_shape,
-                               rightmost, stability_at)
+                               Stability, Workspace, equilibrium, flags_at, flange_gap,
+                               mode_shape, rightmost, stability_at)
 from railhunt.hopf import Crossing, Forms
 from railhunt.inputs import MIN_SPEED_KMH, SPEED_RANGE  # noqa: F401 (part of this API)
 from railhunt.params import KMH, Parameters
@@ -380,6 +380,9 @@ def traced_search(dof: int, creep: str, params: Parameters,
                     tr.first_flagged.setdefault(flag, v_fold)  # raised at the fold only
             result.equilibrium_lost_kmh = v_fold
             result.equilibrium_lost_beta = beta_max(ws, x_fold, params.vector(v_fold * KMH))
+            if ws.k.contact == "flange":
+                result.equilibrium_lost_flange_gap = flange_gap(
+                    ws, x_fold, params.vector(v_fold * KMH))
             if lost > v:  # the last stretch of the branch: check it for a crossing too
                 m_lost = tr.margin(lost, eq_lost)
                 if (m > 0) != (m_lost > 0):

@@ -45,7 +45,8 @@ import numpy as np
 from scipy.optimize import brentq
 
 from railhunt import hopf, kernels
-from railhunt.analysis import EquilibriumError, Workspace, equilibrium, flags_at, rightmost
+from railhunt.analysis import (EquilibriumError, Workspace, equilibrium, flags_at, flange_gap,
+                               rightmost)
 from railhunt.critical import XTOL, beta_max, flag_metric, onset_interval, traced_search
 from railhunt.fold import FoldError, fold_point
 from railhunt.hopf import Forms, HopfError, HopfPoint
@@ -390,6 +391,8 @@ def _result(ws, before: CriticalResult, params: Parameters, crossings, fold, fla
         v, x = fold
         result.equilibrium_lost_kmh = v
         result.equilibrium_lost_beta = beta(ws, x, params.vector(v * KMH))
+        if ws.k.contact == "flange":
+            result.equilibrium_lost_flange_gap = flange_gap(ws, x, params.vector(v * KMH))
     result.first_flagged_kmh = dict(sorted(((f, v) for f, (v, _) in flags.items()),
                                            key=lambda kv: kv[1]))
     return result

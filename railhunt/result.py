@@ -33,6 +33,9 @@ DIVERGENCE = "divergence"
 REAL_HZ = 1e-6
 DIVERGENCE_TEXT = ("a divergence (a real eigenvalue crosses: the equilibrium drifts away "
                    "without oscillating, not hunting)")
+#: a branch lost with a wheelset within this fraction of delta of its flange kink ends
+#: at the kink (a non-smooth fold: the Jacobian's determinant changes sign across it)
+FLANGE_FOLD_GAP = 1e-3
 STATUSES = ("unstable", "unstable-below-range", "stable", "no-equilibrium", "outside-model")
 
 FLAG_TEXT = {"flange": "a wheelset's lateral displacement exceeds the flange clearance "
@@ -132,6 +135,8 @@ class CriticalResult:
         flags_throughout: the flags raised at every equilibrium solved.
         equilibrium_lost_kmh: the speed above which no equilibrium exists (or None).
         equilibrium_lost_beta: the largest creep beta at the last equilibrium there.
+        equilibrium_lost_flange_gap: with flange contact, how near the last equilibrium's
+            nearest wheelset is to its flange kink (``min | |y| - delta | / delta``).
         evaluations: equilibria with eigenvalues computed.
     """
 
@@ -151,6 +156,7 @@ class CriticalResult:
     flags_throughout: tuple[str, ...] = ()
     equilibrium_lost_kmh: float | None = None
     equilibrium_lost_beta: float | None = None
+    equilibrium_lost_flange_gap: float | None = None
     evaluations: int = 0
 
     def set_intervals(self, intervals: list[Interval]) -> None:
@@ -193,9 +199,13 @@ class CriticalResult:
     @property
     def loss_cause(self) -> str | None:
         """Why the equilibrium branch ends, where the last equilibrium shows it."""
-        if (self.equilibrium_lost_kmh is not None and self.creep == "nonlinear"
-                and (self.equilibrium_lost_beta or 0.0) >= SATURATION_BETA):
+        if self.equilibrium_lost_kmh is None:
+            return None
+        if self.creep == "nonlinear" and (self.equilibrium_lost_beta or 0.0) >= SATURATION_BETA:
             return "saturated creep"
+        if (self.equilibrium_lost_flange_gap is not None
+                and self.equilibrium_lost_flange_gap <= FLANGE_FOLD_GAP):
+            return "flange contact"
         return None
 
     def outside_model_text(self) -> str:
@@ -242,9 +252,12 @@ class CriticalResult:
                     lines.append(f"    {what}: {crossing_text(c)}")
         if self.equilibrium_lost_kmh is not None:
             cause = ""
-            if self.loss_cause:
+            if self.loss_cause == "saturated creep":
                 cause = (f"; creep is saturated at the last equilibrium (largest beta "
                          f"{self.equilibrium_lost_beta:.2f})")
+            elif self.loss_cause == "flange contact":
+                cause = ("; a wheelset meets the flange there (|y| = delta): a non-smooth "
+                         "fold, the branch does not go on into flange contact")
             lines.append(f"  the equilibrium branch followed from {lo:g} km/h ends in a fold "
                          f"at {self.equilibrium_lost_kmh:.2f} km/h (no equilibrium near it "
                          f"above){cause}; higher speeds not analysed")

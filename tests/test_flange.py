@@ -294,3 +294,30 @@ def test_latex_shows_the_flange_force(capsys):
     doc = latex.document(21, "nonlinear", contact="flange")
     assert (GENERATED_DIR / "equations21_flange.tex").read_text() == doc
     assert derivation_main(["latex", "--contact", "wheel"]) == 2
+
+
+def test_branch_ending_at_the_flange_is_a_non_smooth_fold():
+    """20-DOF on the paper's curve: both rear wheelsets reach the flange together at
+    413.2 km/h, where the determinant of the equilibrium Jacobian changes sign across
+    the kink: the branch ends there, and the result says why."""
+    result = critical_speed(20, "nonlinear", speed_range=(10.0, 430.0), contact="flange")
+    assert result.equilibrium_lost_kmh == pytest.approx(413.2, abs=0.1)
+    assert result.as_dict()["equilibrium_lost_cause"] == "flange contact"
+    assert "meets the flange there" in result.summary()
+    k = kernels.load(20, "nonlinear", contact="flange")
+    ws, n = Workspace(k), k.n_coords
+    p = Parameters().vector(413.0 * KMH)
+    x = None
+    for v in (380.0, 400.0, 410.0, 413.0):
+        x = equilibrium(ws, Parameters().vector(v * KMH), x).x
+    delta = Parameters().values["delta"]
+    J = np.empty((k.n_states, k.n_states))
+    signs = []
+    for beyond in (False, True):
+        xs = x.copy()
+        near = [i for i in _lateral(k) if abs(x[i]) > 0.95 * delta]
+        if beyond:
+            xs[near] = np.sign(x[near]) * delta * (1 + 1e-6)
+        k.jacobian(xs, p, J)
+        signs.append(np.linalg.slogdet(J[n:, :n])[0])
+    assert len(near) == 2 and signs[0] == -signs[1]
