@@ -30,7 +30,7 @@ FLAG_SATURATED = "saturated"
 
 
 class EquilibriumError(RuntimeError):
-    """No tread-contact equilibrium was found at a speed."""
+    """No equilibrium was found at a speed."""
 
     def __init__(self, speed_kmh: float, residual: float, beta_max: float, reason: str):
         self.speed_kmh, self.residual, self.beta_max = speed_kmh, residual, beta_max
@@ -95,7 +95,8 @@ class Equilibrium:
         iterations: Newton iterations taken.
         beta: beta_ij of each wheelset.
         flags: validity flags: ``flange`` when a wheelset's lateral displacement
-            exceeds the flange clearance ``delta`` (tread contact no longer holds),
+            exceeds the flange clearance ``delta`` (with tread contact: the model no
+            longer holds; with flange contact: the wheelset is in flange contact),
             ``saturated`` when a wheelset's creep is saturated (beta at least 3).
     """
 
@@ -125,6 +126,13 @@ def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
     with terms of 1.6e7 g. ``RELATIVE_TOL = 1e-13`` sits some 500 times above that floor.
     For ordinary values (``S`` below 1000 g; the Appendix cases give 5 to 60 g) the
     fixed tolerance is the larger one and decides, as it always did.
+
+    With flange contact the residual has a kink at each wheelset's ``|y| = delta``:
+    from a state just inside the clearance, the tread Jacobian's step towards a root
+    beyond it is so long (``Kr`` is some 40 times the tread's lateral stiffness) that
+    even the shortest damped step overshoots into the stiff side. Then the step is
+    taken to just past the first kink on its way, or from there on with the far
+    side's Jacobian (:func:`_kink_step`). Tread-contact models never take this path.
 
     Args:
         ws: workspace of the model.
@@ -171,15 +179,11 @@ def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
         _, _, dq, info = dgesv(A, -ws.f[n:])
         if info != 0 or not np.all(np.isfinite(dq)):
             break
-        step, trial = 1.0, x.copy()
-        while step >= MIN_STEP:
-            trial[:n] = x[:n] + step * dq
-            k.residual(trial, p, ws.f)
-            new = _scaled(ws.f, n, g)
-            if np.isfinite(new) and new <= (1.0 - 1e-4 * step) * res:
-                break
-            step *= 0.5
-        else:
+        trial = x.copy()
+        new = _line_search(ws, p, x, dq, trial, res)
+        if new is None and k.contact == "flange":
+            new = _kink_step(ws, x, p, dq, trial, res)
+        if new is None:
             k.beta(x, p, ws.b)
             raise EquilibriumError(speed_kmh, res, float(ws.b.max(initial=0.0)),
                                    "the line search found no descent")
@@ -187,6 +191,62 @@ def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
     k.beta(x, p, ws.b)
     raise EquilibriumError(speed_kmh, res, float(ws.b.max(initial=0.0)),
                            f"Newton did not converge in {max_iter} iterations")
+
+
+def _line_search(ws: Workspace, p, x, dq, trial, res: float) -> float | None:
+    """The longest of the steps ``x + s dq``, ``s = 1, 1/2, ... MIN_STEP``, whose scaled
+    residual is at most ``(1 - 1e-4 s) res``: written into ``trial``, its residual
+    returned (None if none descends)."""
+    n = ws.k.n_coords
+    step = 1.0
+    while step >= MIN_STEP:
+        trial[:n] = x[:n] + step * dq
+        ws.k.residual(trial, p, ws.f)
+        new = _scaled(ws.f, n, p[ws.g_index])
+        if np.isfinite(new) and new <= (1.0 - 1e-4 * step) * res:
+            return new
+        step *= 0.5
+    return None
+
+
+def _kink_step(ws: Workspace, x, p, dq, trial, res) -> float | None:
+    """A step across the first flange kink ``|y| = delta`` that ``dq`` meets within its
+    length, written into ``trial``, with its scaled residual returned if it descends
+    (None if ``dq`` meets no kink or neither candidate descends).
+
+    The candidates: the point ``x_k`` just past the kink along ``dq``; else the damped
+    Newton step from ``x_k`` with the Jacobian there, the far side's (the near side's
+    Jacobian is close to singular where its branch would fold beyond the boundary, so
+    its step says little about the far side)."""
+    k, n = ws.k, ws.k.n_coords
+    y, dy = x[ws.lateral], dq[ws.lateral]
+    delta = p[ws.delta_index]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fractions = np.concatenate([(delta - y) / dy, (-delta - y) / dy])
+    # 0 included: a state on the boundary itself belongs to the inside
+    fractions = fractions[np.isfinite(fractions) & (fractions >= 0.0) & (fractions < 1.0)]
+    if not fractions.size:
+        return None
+    step = float(fractions.min()) * (1.0 + 1e-9)
+    g = p[ws.g_index]
+    x_k = x.copy()
+    x_k[:n] = x[:n] + step * dq
+    # a wheelset on its way out that the step leaves on the boundary: strictly past it
+    y_k = x_k[ws.lateral]
+    leaving = (np.abs(y_k) >= delta * (1.0 - 1e-9)) & (y_k * dy > 0.0)
+    x_k[ws.lateral[leaving]] = np.sign(y_k[leaving]) * np.maximum(np.abs(y_k[leaving]),
+                                                                  delta * (1.0 + 1e-9))
+    k.residual(x_k, p, ws.f)
+    new = _scaled(ws.f, n, g)
+    if np.isfinite(new) and new <= (1.0 - 1e-4 * step) * res:
+        trial[:] = x_k
+        return new
+    k.jacobian(x_k, p, ws.J)
+    _, _, dq_k, info = dgesv(ws.J[n:, :n], -ws.f[n:])
+    if info != 0 or not np.all(np.isfinite(dq_k)):
+        return None
+    trial[:] = x_k
+    return _line_search(ws, p, x_k, dq_k, trial, res)
 
 
 def _finish(ws: Workspace, x, p, res, it, beta) -> Equilibrium:
@@ -202,6 +262,12 @@ def _flags(ws: Workspace, x, p, beta) -> tuple[tuple[str, ...], float]:
     if beta.size and beta.max() >= SATURATION_BETA:
         flags.append(FLAG_SATURATED)
     return tuple(flags), y_max
+
+
+def flange_gap(ws: Workspace, x: np.ndarray, p: np.ndarray) -> float:
+    """How near the nearest wheelset is to its flange kink: ``min | |y| - delta | / delta``."""
+    delta = p[ws.delta_index]
+    return float(np.min(np.abs(np.abs(x[ws.lateral]) - delta))) / delta
 
 
 def flags_at(ws: Workspace, x: np.ndarray, p: np.ndarray) -> tuple[str, ...]:

@@ -62,7 +62,7 @@ def _run(args) -> int:
     try:
         with cli.folder_lock(args.out), cli.interruptible():
             d = diagram.compute(args.dof, args.creep, params, speed_range, args.equations,
-                                mesh)
+                                mesh, args.contact)
             doc = d.as_dict()
             doc["files"] = [str(p) for p in paths]
             text = cli.json_text(doc, indent=1) + "\n"

@@ -24,7 +24,9 @@ If the equilibrium branch followed from the lowest speed ends (a fold: no equili
 near it above), the search stops there and says so, with the cause only where the last
 equilibrium shows one (saturated creep); the speeds above are not analysed. (A cold start there can still find a far equilibrium, held
 by the gravitational stiffness at lateral displacements of decimetres: its flags say
-the tread-contact model does not hold, and the search does not jump to it.)
+the tread-contact model does not hold, and the search does not jump to it.) With
+``contact="flange"`` the flange force holds each wheelset beyond the clearance, and the
+``flange`` flag means "in flange contact", inside the model.
 """
 
 from __future__ import annotations
@@ -42,8 +44,8 @@ from scipy.optimize import brentq
 
 from railhunt import hopf, inputs, kernels
 from railhunt.analysis import (SATURATION_BETA, Equilibrium, EquilibriumError, NonFiniteError,
-                               Stability, Workspace, equilibrium, flags_at, mode_shape,
-                               rightmost, stability_at)
+                               Stability, Workspace, equilibrium, flags_at, flange_gap,
+                               mode_shape, rightmost, stability_at)
 from railhunt.hopf import Crossing, Forms
 from railhunt.inputs import MIN_SPEED_KMH, SPEED_RANGE  # noqa: F401 (part of this API)
 from railhunt.params import KMH, Parameters
@@ -126,10 +128,35 @@ class _Tracer:
         return best[1].x
 
     def solve(self, v: float, x0=None) -> Equilibrium:
+        """The equilibrium at ``v``, from ``x0`` or the state solved nearest. With flange
+        contact the nearest state can lie across flange kinks that Newton's method does
+        not cross from there; then the nearest solved below and above are tried too."""
         p = self.params.vector(v * KMH)
-        eq = equilibrium(self.ws, p, self.nearest(v) if x0 is None else x0)
+        start = self.nearest(v) if x0 is None else x0
+        try:
+            eq = equilibrium(self.ws, p, start)
+        except NonFiniteError:
+            raise
+        except EquilibriumError as exc:
+            if x0 is not None or self.ws.k.contact != "flange":
+                raise
+            eq = self._from_neighbours(v, p, start, exc)
         self.remember(v, eq)
         return eq
+
+    def _from_neighbours(self, v: float, p: np.ndarray, tried: np.ndarray,
+                         error: EquilibriumError) -> Equilibrium:
+        i = bisect_left(self._speeds, v)
+        for j in (i - 1, i):
+            if not 0 <= j < len(self._speeds) or self._known[j][1].x is tried:
+                continue
+            try:
+                return equilibrium(self.ws, p, self._known[j][1].x)
+            except NonFiniteError:
+                raise
+            except EquilibriumError as exc:
+                error = exc
+        raise error
 
     def margin(self, v: float, eq: Equilibrium) -> float:
         return self.rightmost(v, eq)[0]
@@ -160,6 +187,10 @@ class _Tracer:
         """The crossing in ``[a, b]``: bracketed to ``BRACKET_TOL`` by Brent's method,
         refined on the Hopf system, with its criticality; where it is not a Hopf point
         or Newton's method fails, the speed bracketed to ``XTOL``."""
+        if self.ws.k.contact == "flange" and self._contacts(a) != self._contacts(b):
+            jump = self._contact_jump(a, b)
+            if jump is not None:
+                return jump
         cross = hopf.from_bracket(self, a, b)
         if cross is not None:
             return cross
@@ -175,6 +206,25 @@ class _Tracer:
                                   f"Newton's method on the Hopf system left the bracket "
                                   f"{a:.2f} to {b:.2f} km/h; the bracketed speed is kept")
         return replace(cross, speed_kmh=self.crossing(a, b))
+
+
+    def _contacts(self, v: float) -> tuple[bool, ...]:
+        """Which wheelsets are in flange contact (beyond the clearance) at ``v``."""
+        x = self.solve(v).x
+        return tuple(np.abs(x[self.ws.lateral]) > self.params.values["delta"])
+
+    def _contact_jump(self, a: float, b: float) -> Crossing | None:
+        """The crossing in ``[a, b]`` when it is where a wheelset meets (or leaves) the
+        flange: the Jacobian, and with it the eigenvalues, jump there, so the margin
+        changes sign without crossing zero (None if the crossing is elsewhere)."""
+        v = self.crossing(a, b)
+        lo, hi = max(a, v - 2 * XTOL), min(b, v + 2 * XTOL)
+        if self._contacts(lo) == self._contacts(hi):
+            return None
+        return hopf.Crossing(v, None, None, hopf.NON_SMOOTH,
+                             "the eigenvalues jump where a wheelset meets or leaves the "
+                             "flange (|y| = delta): a non-smooth change of stability, not "
+                             "a Hopf point")
 
 
 def _next_step(m: float, rate: float) -> float:
@@ -272,16 +322,17 @@ def _flag_onsets(tr: _Tracer, lo: float) -> dict[str, float]:
 
 def search(dof: int, creep: str, params: Parameters,
            speed_range: tuple[float, float] = SPEED_RANGE,
-           equations: str = "paper", hopf_points: bool = True) -> CriticalResult:
+           equations: str = "paper", hopf_points: bool = True,
+           contact: str = "tread") -> CriticalResult:
     """Every interval of instability of the model within ``speed_range`` (km/h); see
     :func:`traced_search`."""
-    return traced_search(dof, creep, params, speed_range, equations, hopf_points)[0]
+    return traced_search(dof, creep, params, speed_range, equations, hopf_points, contact)[0]
 
 
 def traced_search(dof: int, creep: str, params: Parameters,
                   speed_range: tuple[float, float] = SPEED_RANGE,
-                  equations: str = "paper", hopf_points: bool = True
-                  ) -> tuple[CriticalResult, "_Tracer"]:
+                  equations: str = "paper", hopf_points: bool = True,
+                  contact: str = "tread") -> tuple[CriticalResult, "_Tracer"]:
     """Every interval of instability of the model within ``speed_range`` (km/h).
 
     With ``hopf_points`` (the default) each crossing is refined on the Hopf system and
@@ -298,9 +349,9 @@ def traced_search(dof: int, creep: str, params: Parameters,
         NonFiniteError: (an EquilibriumError) if a kernel overflows at any speed.
     """
     lo, hi = speed_range
-    ws = Workspace(kernels.load(dof, creep, equations))
+    ws = Workspace(kernels.load(dof, creep, equations, contact))
     tr = _Tracer(ws, params)
-    result = CriticalResult(dof, creep, params, (lo, hi), equations)
+    result = CriticalResult(dof, creep, params, (lo, hi), equations, contact=contact)
     crossings: list[tuple[float, float, bool]] = []  # (bracket, becomes unstable)
 
     v, eq = lo, tr.solve(lo)
@@ -333,6 +384,9 @@ def traced_search(dof: int, creep: str, params: Parameters,
                     tr.first_flagged.setdefault(flag, v_fold)  # raised at the fold only
             result.equilibrium_lost_kmh = v_fold
             result.equilibrium_lost_beta = beta_max(ws, x_fold, params.vector(v_fold * KMH))
+            if ws.k.contact == "flange":
+                result.equilibrium_lost_flange_gap = flange_gap(
+                    ws, x_fold, params.vector(v_fold * KMH))
             if lost > v:  # the last stretch of the branch: check it for a crossing too
                 m_lost = tr.margin(lost, eq_lost)
                 if (m > 0) != (m_lost > 0):
@@ -397,7 +451,8 @@ def onset_interval(ws: Workspace, cross: Crossing) -> Interval:
 def critical_speed(dof: int = 20, creep: str = "nonlinear", params=None,
                    track: str | None = None,
                    speed_range: tuple[float, float] | None = SPEED_RANGE,
-                   equations: str = "paper", hopf_points: bool = True) -> CriticalResult:
+                   equations: str = "paper", hopf_points: bool = True,
+                   contact: str = "tread") -> CriticalResult:
     """The critical hunting speed and every interval of instability.
 
     Args:
@@ -414,6 +469,8 @@ def critical_speed(dof: int = 20, creep: str = "nonlinear", params=None,
         hopf_points: refine each crossing on the Hopf system (with ``l1`` and its
             criticality) and the end of the branch on the fold system (the default);
             False for the plain search (see :func:`traced_search`).
+        contact: "tread" (the paper's tread contact) or "flange" (with the flange
+            force beyond the clearance: being there is then inside the model).
 
     Returns:
         A :class:`CriticalResult`.
@@ -424,19 +481,21 @@ def critical_speed(dof: int = 20, creep: str = "nonlinear", params=None,
             overflow (:class:`~railhunt.analysis.NonFiniteError`).
     """
     dof, creep, equations = inputs.model(dof, creep, equations)
+    contact = inputs.contact(contact)
     lo, hi = inputs.speed_range(speed_range)
     return search(dof, creep, inputs.parameters(params, track), (lo, hi), equations,
-                  bool(hopf_points))
+                  bool(hopf_points), contact)
 
 
 def iter_scan(dof: int = 20, creep: str = "nonlinear", params=None, track: str | None = None,
-              speeds=None, equations: str = "paper"
+              speeds=None, equations: str = "paper", contact: str = "tread"
               ) -> Iterator[Stability | EquilibriumError]:
     """:func:`scan` one speed at a time (the arguments are checked before the first)."""
     dof, creep, equations = inputs.model(dof, creep, equations)
+    contact = inputs.contact(contact)
     params = inputs.parameters(params, track)
     speeds = np.arange(10.0, 701.0, 10.0) if speeds is None else inputs.speeds(speeds)
-    tr = _Tracer(Workspace(kernels.load(dof, creep, equations)), params)
+    tr = _Tracer(Workspace(kernels.load(dof, creep, equations, contact)), params)
 
     def run():
         for v in speeds:  # each solve starts from the nearest speed solved so far
@@ -448,7 +507,8 @@ def iter_scan(dof: int = 20, creep: str = "nonlinear", params=None, track: str |
 
 
 def scan(dof: int = 20, creep: str = "nonlinear", params=None, track: str | None = None,
-         speeds=None, equations: str = "paper") -> list[Stability | EquilibriumError]:
+         speeds=None, equations: str = "paper", contact: str = "tread"
+         ) -> list[Stability | EquilibriumError]:
     """Stability at each speed (km/h) with continuation: the paper's Fig. 4.
 
     The arguments are those of :func:`critical_speed`; ``speeds`` (default 10 to 700
@@ -456,7 +516,7 @@ def scan(dof: int = 20, creep: str = "nonlinear", params=None, track: str | None
     no equilibrium exists (or a kernel overflows) give the :class:`EquilibriumError`
     instead.
     """
-    return list(iter_scan(dof, creep, params, track, speeds, equations))
+    return list(iter_scan(dof, creep, params, track, speeds, equations, contact))
 
 
 # --- command line ----------------------------------------------------------------------
@@ -477,7 +537,7 @@ def _run(args) -> int:
     params = cli.parameters(args)
     result = critical_speed(args.dof, args.creep, params,
                             speed_range=cli.speed_range(args.speed_range),
-                            equations=args.equations)
+                            equations=args.equations, contact=args.contact)
     if args.json:
         print(json.dumps(result.as_dict(), indent=1))
     else:

@@ -91,7 +91,7 @@ class Diagram:
 
     @property
     def contact(self) -> str:
-        return getattr(self.k, "contact", "tread")
+        return self.k.contact
 
     @property
     def nonlinear_vcr_kmh(self) -> float | None:
@@ -286,7 +286,7 @@ def options(k: kernels.Kernels, params: Parameters, speed_range, omega: float,
     delta = float(params.values["delta"])
     nc = k.n_coords
     scale = np.concatenate([np.full(nc, delta), np.full(nc, delta * omega)])
-    flange = getattr(k, "contact", "tread") == "flange"
+    flange = k.contact == "flange"
     return cycles.Options(
         (speed_range[0] * KMH, speed_range[1] * KMH), scale, speed_scale=10 * KMH,
         amplitude_index=k.state_names.index(LEADING), limit_indices=tuple(int(i) for i in ws.lateral),
@@ -332,11 +332,13 @@ def diagram(k: kernels.Kernels, params: Parameters, speed_range: tuple[float, fl
 
 
 def compute(dof: int, creep: str, params: Parameters, speed_range: tuple[float, float],
-            equations: str = "paper", mesh: Mesh | None = None) -> Diagram:
-    """The search and the diagram of one paper model (arguments taken as checked)."""
+            equations: str = "paper", mesh: Mesh | None = None,
+            contact: str = "tread") -> Diagram:
+    """The search and the diagram of one model (arguments taken as checked)."""
     from railhunt.critical import search
-    result = search(dof, creep, params, speed_range, equations)
-    return diagram(kernels.load(dof, creep, equations), params, speed_range, result, mesh)
+    result = search(dof, creep, params, speed_range, equations, contact=contact)
+    return diagram(kernels.load(dof, creep, equations, contact), params, speed_range, result,
+                   mesh)
 
 
 def plot(d: Diagram, path) -> None:

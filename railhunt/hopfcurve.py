@@ -47,7 +47,7 @@ from scipy.optimize import brentq
 from railhunt import hopf, kernels
 from railhunt import hopfsystem as hs
 from railhunt.analysis import (RESIDUAL_TOL, EquilibriumError, Workspace, equilibrium,
-                               flags_at, rightmost)
+                               flags_at, flange_gap, rightmost)
 from railhunt.critical import XTOL, beta_max, flag_metric, onset_interval, traced_search
 from railhunt.fold import FoldError, fold_point
 from railhunt.hopf import Forms, HopfError, HopfPoint
@@ -104,11 +104,12 @@ def kernel_value(params: Parameters, name: str) -> float:
 
 
 def line(dof: int, creep: str, equations: str, points: list[Parameters], name: str,
-         speed_range: tuple[float, float]) -> Iterator[tuple[CriticalResult | Exception, str]]:
+         speed_range: tuple[float, float], contact: str = "tread"
+         ) -> Iterator[tuple[CriticalResult | Exception, str]]:
     """The critical speed results of ``points`` (parameter sets differing only in
     ``name``), in order, each with how it was computed (``search`` or
     ``continuation``). A point whose full search fails yields its exception."""
-    ws = Workspace(kernels.load(dof, creep, equations))
+    ws = Workspace(kernels.load(dof, creep, equations, contact))
     state: _State | None = None
     for params in points:
         if state is not None:
@@ -119,7 +120,8 @@ def line(dof: int, creep: str, equations: str, points: list[Parameters], name: s
             except (Fallback, HopfError, EquilibriumError):
                 pass
         try:
-            result, tr = traced_search(dof, creep, params, speed_range, equations)
+            result, tr = traced_search(dof, creep, params, speed_range, equations,
+                                       contact=contact)
         except EquilibriumError as exc:
             state = None
             yield exc, "search"
@@ -416,7 +418,7 @@ def _result(ws, before: CriticalResult, params: Parameters, crossings, fold, fla
     """The result of a continued point, told as the search tells it."""
     lo, hi = before.speed_range
     result = CriticalResult(before.dof, before.creep, params, before.speed_range,
-                            before.equations)
+                            before.equations, contact=before.contact)
     intervals: list[Interval] = []
     for pt, up, _ in crossings:
         cross = hopf.crossing_at(pt)
@@ -429,6 +431,8 @@ def _result(ws, before: CriticalResult, params: Parameters, crossings, fold, fla
         v, x = fold
         result.equilibrium_lost_kmh = v
         result.equilibrium_lost_beta = beta(ws, x, params.vector(v * KMH))
+        if ws.k.contact == "flange":
+            result.equilibrium_lost_flange_gap = flange_gap(ws, x, params.vector(v * KMH))
     result.first_flagged_kmh = dict(sorted(((f, v) for f, (v, _) in flags.items()),
                                            key=lambda kv: kv[1]))
     return result

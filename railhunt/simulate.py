@@ -119,7 +119,7 @@ def record(sim: timedomain.Simulation, wall_s: float, files: list[str]) -> dict:
     lat = sim.x[:, sim.lateral] if len(sim.t) else np.zeros((0, len(sim.lateral)))
     return {
         "model": {"dof": k.dof, "creep": k.creep, "equations": k.equations,
-                  "contact": getattr(k, "contact", "tread"), "module": k.name},
+                  "contact": k.contact, "module": k.name},
         "kernel_hashes": {"source_hash": man.get("source_hash"),
                           "module_sha256": entry.get("sha256")},
         "parameters": sim.params.as_dict(),
@@ -181,7 +181,7 @@ def plot(path: Path, sim: timedomain.Simulation) -> None:
             ax.invert_xaxis()  # read in the ramp's direction
     end = sim.ending()
     k = sim.k
-    title = (f"{k.dof}-DOF {k.creep} creep, {getattr(k, 'contact', 'tread')} contact, "
+    title = (f"{k.dof}-DOF {k.creep} creep, {k.contact} contact, "
              + (f"{sim.start_kmh:g} km/h" if not ramp else
                 f"ramp from {sim.start_kmh:g} km/h at {sim.rate_kmh_s:g} km/h/s"))
     if end["status"] != "finished":
@@ -267,7 +267,7 @@ def _run(args) -> int:
         raise ParameterError(f"--rtol must be below 1, got {args.rtol}")
     atol = _positive("--atol", args.atol)
     disturb = parse_disturb(args.disturb)
-    k = kernels.load(args.dof, args.creep, args.equations)
+    k = kernels.load(args.dof, args.creep, args.equations, args.contact)
     timedomain.disturbance_vector(k, disturb)  # names checked before anything is written
     out = cli.output_folder(args.out)
     paths = [out / CSV_NAME, out / JSON_NAME] + ([out / PLOT_NAME] if args.plot else [])
