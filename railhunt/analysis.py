@@ -72,6 +72,9 @@ class Workspace:
     g_index: int = field(init=False)
     delta_index: int = field(init=False)
     block_cache: dict = field(init=False)  # block -> (its bytes, rightmost eigenvalue)
+    #: the blocks' state indices end to end, and where each starts (compiled code)
+    block_index: np.ndarray = field(init=False)
+    block_offsets: np.ndarray = field(init=False)
 
     def __post_init__(self):
         n = self.k.n_states
@@ -83,6 +86,8 @@ class Workspace:
         self.g_index = self.k.param_names.index("g")
         self.delta_index = self.k.param_names.index("delta")
         self.block_cache = {}
+        self.block_index = np.ascontiguousarray(np.concatenate(self.k.blocks), dtype=np.int64)
+        self.block_offsets = np.cumsum([0] + [len(b) for b in self.k.blocks], dtype=np.int64)
 
 
 @dataclass(frozen=True)

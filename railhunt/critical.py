@@ -35,33 +35,29 @@ import math
 import sys
 from bisect import bisect_left
 from collections.abc import Iterator
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.optimize import brentq
 
-from railhunt import hopf, inputs, kernels
+from railhunt import hopf, inputs, kernels, march
 from railhunt.analysis import (SATURATION_BETA, Equilibrium, EquilibriumError, NonFiniteError,
-                               Stability, Workspace, equilibrium, flags_at, mode_shape,
-                               rightmost, stability_at)
+                               Stability, Workspace, _flags, equilibrium, flags_at,
+                               mode_shape, rightmost, stability_at)
 from railhunt.hopf import Crossing, Forms
 from railhunt.inputs import MIN_SPEED_KMH, SPEED_RANGE  # noqa: F401 (part of this API)
 from railhunt.params import KMH, Parameters
 from railhunt.result import CriticalResult, Interval  # noqa: F401 (part of this API)
 
-H_MAX = 30.0   # km/h: largest step of the march
-H_MIN = 1.0    # km/h: smallest step (near a crossing, or where Newton needs help)
-H_SWITCH = 5.0  # km/h: largest step across which the rightmost eigenvalue changes mode
-SWITCH_BAND = 1.5  # 1/s: ... where the margin at either end is within this of zero
+from railhunt.march import H_MAX, H_MIN, H_SWITCH, LOSS_TOL, SWITCH_BAND  # noqa: F401
+
 XTOL = 0.005   # km/h: each crossing is within this of the true one (to 0.01)
-#: km/h: how finely Brent's method brackets a crossing before Newton's method on the
-#: Hopf system takes over (to 1e-9 km/h, in at most 4 iterations from this close);
-#: where Newton's method fails, Brent's method goes on to XTOL
+#: km/h: how finely the march narrows a crossing before Newton's method on the Hopf
+#: system takes over (to 1e-9 km/h, in at most 4 iterations from this close), unless
+#: the margin's Newton step at the best point is within NEWTON_TOL already; where
+#: Newton's method fails, Brent's method goes on to XTOL
 BRACKET_TOL = 0.5
-PREDICTOR_TOL = 0.03  # relative miss of the secant predictor that keeps the step
-RATE_MEMORY = 3  # steps over which the rate of change of the margin is remembered
-MAX_STEPS = 100_000  # a bound on the march's loop (each accepted step is >= H_MIN)
-LOSS_TOL = 0.02  # km/h: how finely the speed where the equilibrium is lost is located
+NEWTON_TOL = 0.05
 
 
 class _Tracer:
@@ -77,6 +73,7 @@ class _Tracer:
         self.first_flagged: dict[str, float] = {}  # lowest solved speed with each flag
         self.throughout: set[str] | None = None  # flags of every equilibrium solved
         self.evaluations = 0
+        self.records: list[tuple[float, Equilibrium, float, float]] = []
         #: (speed, state) of the fold where the branch ends, where it was located exactly
         self.fold: tuple[float, np.ndarray] | None = None
 
@@ -124,6 +121,15 @@ class _Tracer:
                 j += step
         return best[1].x
 
+    def adopt(self, run: "_MarchRun") -> None:
+        """Take over the equilibria and margins the compiled march found."""
+        for v, eq, m, _ in run.records:
+            self.remember(v, eq)
+            if m == m and v not in self.margins:  # analysed (not NaN)
+                self.margins[v] = m
+        self.records = run.records
+        self.evaluations += run.evaluations
+
     def solve(self, v: float, x0=None) -> Equilibrium:
         p = self.params.vector(v * KMH)
         eq = equilibrium(self.ws, p, self.nearest(v) if x0 is None else x0)
@@ -155,14 +161,13 @@ class _Tracer:
         eq = self.solve(v)
         return stability_at(self.ws, eq, self.params.vector(v * KMH))
 
-    def hopf(self, a: float, b: float) -> Crossing:
-        """The crossing in ``[a, b]``: bracketed to ``BRACKET_TOL`` by Brent's method,
-        refined on the Hopf system, with its criticality; where it is not a Hopf point
-        or Newton's method fails, the speed bracketed to ``XTOL``."""
-        v = self.crossing(a, b, BRACKET_TOL)
-        eq = self.solve(v)
+    def hopf(self, a: float, b: float, near: int) -> Crossing:
+        """The crossing in ``[a, b]``, refined on the Hopf system from the march's
+        record ``near`` (its equilibrium and rightmost eigenvalue), with its
+        criticality; where it is not a Hopf point or Newton's method fails, the speed
+        bracketed to ``XTOL`` by Brent's method."""
+        v, eq, m, freq = self.records[near]
         p = self.params.vector(v * KMH)
-        m, freq = rightmost(self.ws, eq, p)
         cross = hopf.analyse(self.ws.k, p, eq.x, complex(m, 2 * math.pi * freq), v)
         if cross.refined and a - XTOL <= cross.speed_kmh <= b + XTOL:
             return cross
@@ -171,44 +176,6 @@ class _Tracer:
                                   f"Newton's method on the Hopf system left the bracket "
                                   f"{a:.2f} to {b:.2f} km/h; the bracketed speed is kept")
         return replace(cross, speed_kmh=self.crossing(a, b))
-
-
-def _next_step(m: float, rate: float) -> float:
-    """The largest step in which ``m`` cannot reach zero changing at ``rate``."""
-    if rate <= 0.0:
-        return H_MIN
-    return float(np.clip(abs(m) / rate, H_MIN, H_MAX))
-
-
-def _mode_switched(f_old: float, f_new: float) -> bool:
-    """Whether the rightmost eigenvalue belongs to another mode than before: its
-    frequency jumped (by more than a quarter, and 0.2 Hz)."""
-    return abs(f_new - f_old) > max(0.2, 0.25 * max(f_old, f_new))
-
-
-def _continuation_step(h: float, x: np.ndarray, predicted: np.ndarray) -> float:
-    """Shrink the step where the secant predictor misses the equilibrium (the branch
-    bends, as it does approaching a fold), grow it where the predictor is good."""
-    scale = float(np.max(np.abs(x)))
-    miss = float(np.max(np.abs(x - predicted))) / scale if scale > 0 else 0.0
-    if miss <= 0.0:
-        return H_MAX
-    return float(np.clip(h * math.sqrt(PREDICTOR_TOL / miss), H_MIN, H_MAX))
-
-
-def _loss_speed(tr: _Tracer, v_ok: float, eq_ok: Equilibrium, v_bad: float
-                ) -> tuple[float, Equilibrium]:
-    """Bisect between a speed with an equilibrium and one without; return the last
-    speed with one and its equilibrium."""
-    while v_bad - v_ok > LOSS_TOL:
-        mid = 0.5 * (v_ok + v_bad)
-        try:
-            eq_ok, v_ok = tr.solve(mid, eq_ok.x), mid
-        except NonFiniteError:
-            raise  # an overflow is a failed point, not the end of the branch
-        except EquilibriumError:
-            v_bad = mid
-    return v_ok, eq_ok
 
 
 def _fold_point(tr: _Tracer, v_ok: float, eq_ok: Equilibrium, v_bad: float
@@ -268,24 +235,30 @@ def _flag_onsets(tr: _Tracer, lo: float) -> dict[str, float]:
 
 def search(dof: int, creep: str, params: Parameters,
            speed_range: tuple[float, float] = SPEED_RANGE,
-           equations: str = "paper", hopf_points: bool = True) -> CriticalResult:
-    """Every interval of instability of the model within ``speed_range`` (km/h); see
-    :func:`traced_search`."""
-    return traced_search(dof, creep, params, speed_range, equations, hopf_points)[0]
+           equations: str = "paper", hopf_points: bool = True,
+           first: bool = False) -> CriticalResult:
+    """Every interval of instability of the model within ``speed_range`` (km/h), or
+    with ``first`` only the first crossing to instability; see :func:`traced_search`."""
+    return traced_search(dof, creep, params, speed_range, equations, hopf_points, first)[0]
 
 
 def traced_search(dof: int, creep: str, params: Parameters,
                   speed_range: tuple[float, float] = SPEED_RANGE,
-                  equations: str = "paper", hopf_points: bool = True
-                  ) -> tuple[CriticalResult, "_Tracer"]:
+                  equations: str = "paper", hopf_points: bool = True,
+                  first: bool = False) -> tuple[CriticalResult, "_Tracer"]:
     """Every interval of instability of the model within ``speed_range`` (km/h).
+
+    The march runs compiled (:func:`railhunt.march.march`); its equilibria and margins
+    are handed to the tracer, which the refinements below and the continuation of
+    :mod:`railhunt.hopfcurve` use.
 
     With ``hopf_points`` (the default) each crossing is refined on the Hopf system and
     classified (:mod:`railhunt.hopf`) and the end of the branch is located on the fold
-    system (:mod:`railhunt.fold`); without, crossings are bracketed by Brent's method to
-    ``XTOL`` and the end by bisection to ``LOSS_TOL`` only, and nothing but ``residual``,
-    ``jacobian`` and ``beta`` is compiled (the search of earlier versions: the audit's
-    table, and the benchmark that compares the two).
+    system (:mod:`railhunt.fold`); without, crossings are bracketed to ``XTOL`` and the
+    end by bisection to ``LOSS_TOL`` only, and nothing but ``residual``, ``jacobian``
+    and ``beta`` is compiled (the search of earlier versions: the audit's table, and
+    the benchmark that compares the two). With ``first`` the march stops at the first
+    crossing to instability (the critical speed; ``result.first_only``).
 
     The arguments are taken as checked (:func:`critical_speed` checks them).
 
@@ -296,59 +269,19 @@ def traced_search(dof: int, creep: str, params: Parameters,
     lo, hi = speed_range
     ws = Workspace(kernels.load(dof, creep, equations))
     tr = _Tracer(ws, params)
-    result = CriticalResult(dof, creep, params, (lo, hi), equations)
-    crossings: list[tuple[float, float, bool]] = []  # (bracket, becomes unstable)
-
-    v, eq = lo, tr.solve(lo)
-    m, freq = tr.rightmost(lo, eq)
-    if m > 0:
-        crossings.append((lo, lo, True))
-    h = H_MAX
-    slopes: list[float] = []  # |dm/dV| of the recent steps, 1/s per km/h
-    prev: tuple[float, np.ndarray] | None = None
-    for _ in range(MAX_STEPS):
-        if v >= hi:
-            break
-        vn = min(v + h, hi)
-        x0 = eq.x
-        if prev is not None:  # secant predictor along the equilibrium branch
-            x0 = eq.x + (eq.x - prev[1]) * ((vn - v) / (v - prev[0]))
-        try:
-            eqn = tr.solve(vn, x0)
-        except NonFiniteError:
-            raise  # an overflow is a failed point, not the end of the branch
-        except EquilibriumError:
-            if h > H_MIN:
-                h = max(h / 4, H_MIN)
-                continue
-            lost, eq_lost = _loss_speed(tr, v, eq, vn)
-            tr.fold = _fold_point(tr, lost, eq_lost, lost + LOSS_TOL) if hopf_points else None
-            v_fold, x_fold = tr.fold or (lost, eq_lost.x)
-            if tr.fold is not None:
-                for flag in flags_at(ws, x_fold, params.vector(v_fold * KMH)):
-                    tr.first_flagged.setdefault(flag, v_fold)  # raised at the fold only
-            result.equilibrium_lost_kmh = v_fold
-            result.equilibrium_lost_beta = beta_max(ws, x_fold, params.vector(v_fold * KMH))
-            if lost > v:  # the last stretch of the branch: check it for a crossing too
-                m_lost = tr.margin(lost, eq_lost)
-                if (m > 0) != (m_lost > 0):
-                    crossings.append((v, lost, m_lost > 0))
-            break
-        mn, fn = tr.rightmost(vn, eqn)
-        if h > H_SWITCH and min(abs(m), abs(mn)) < SWITCH_BAND and _mode_switched(freq, fn):
-            h = H_SWITCH  # another mode took over: look in between, more finely
-            continue
-        if (m > 0) != (mn > 0):
-            crossings.append((v, vn, mn > 0))
-        slopes = (slopes + [abs(mn - m) / (vn - v)])[-RATE_MEMORY:]
-        h = min(_next_step(mn, 2.0 * max(slopes)),
-                _continuation_step(vn - v, eqn.x, x0) if prev is not None else H_MAX)
-        prev = (v, eq.x)
-        v, m, eq, freq = vn, mn, eqn, fn
-    else:  # cannot happen with steps of at least H_MIN; a guard against a silent hang
-        raise RuntimeError(f"the speed march did not finish in {MAX_STEPS} steps at {v} km/h")
-
-    _collect(tr, result, crossings, hopf_points)
+    result = CriticalResult(dof, creep, params, (lo, hi), equations, first_only=bool(first))
+    run = _march(ws, params, lo, hi, first, hopf_points)
+    tr.adopt(run)
+    if run.lost is not None:
+        lost, eq_lost = run.lost
+        tr.fold = _fold_point(tr, lost, eq_lost, lost + LOSS_TOL) if hopf_points else None
+        v_fold, x_fold = tr.fold or (lost, eq_lost.x)
+        if tr.fold is not None:
+            for flag in flags_at(ws, x_fold, params.vector(v_fold * KMH)):
+                tr.first_flagged.setdefault(flag, v_fold)  # raised at the fold only
+        result.equilibrium_lost_kmh = v_fold
+        result.equilibrium_lost_beta = beta_max(ws, x_fold, params.vector(v_fold * KMH))
+    _collect(tr, result, run.crossings, hopf_points)
     throughout = tr.throughout or ()  # before the onsets' refinement solves more speeds
     result.first_flagged_kmh = _flag_onsets(tr, lo)
     result.flags_throughout = tuple(f for f in result.first_flagged_kmh if f in throughout)
@@ -356,18 +289,75 @@ def traced_search(dof: int, creep: str, params: Parameters,
     return result, tr
 
 
+@dataclass
+class _MarchRun:
+    """What the compiled march found: every equilibrium solved (speed, equilibrium,
+    margin and frequency where analysed), the crossings and where the branch ends."""
+
+    records: list[tuple[float, Equilibrium, float, float]]
+    #: (bracket low, high, becomes unstable, the record nearest it, estimated speed)
+    crossings: list[tuple[float, float, bool, int, float]]
+    lost: tuple[float, Equilibrium] | None
+    evaluations: int
+
+
+def _march(ws: Workspace, params: Parameters, lo: float, hi: float, first: bool,
+           hopf_points: bool) -> _MarchRun:
+    """Run :func:`railhunt.march.march` and read its records."""
+    k = ws.k
+    n = k.n_coords
+    P = np.ascontiguousarray(params.vector(lo * KMH), dtype=float)
+    rec = np.empty((march.MAX_RECORDS, march.RECORD_COLS))
+    rec_x = np.empty((march.MAX_RECORDS, k.n_states))
+    rec_beta = np.empty((march.MAX_RECORDS, len(k.creep_names)))
+    cross = np.empty((march.MAX_CROSSINGS, march.CROSSING_COLS))
+    info = np.empty(march.INFO_SIZE)
+    tol, newton_tol = (BRACKET_TOL, NEWTON_TOL) if hopf_points else (XTOL, 0.0)
+    status = march.march(k.residual, k.jacobian, k.beta, P, n, float(P[ws.g_index]),
+                         float(lo), float(hi), bool(first), tol, newton_tol, ws.block_index,
+                         ws.block_offsets, rec, rec_x, rec_beta, cross, info)
+    if status == march.FAILED_START:
+        raise EquilibriumError(lo, info[march.I_RES], info[march.I_BETA],
+                               _REASONS[int(info[march.I_WHAT])])
+    if status == march.NONFINITE:
+        raise NonFiniteError(info[march.I_SPEED], _NONFINITE[int(info[march.I_WHAT])])
+    if status == march.TOO_LONG:  # a guard against a silent hang
+        raise RuntimeError(f"the speed march did not finish at {lo}..{hi} km/h")
+    records = []
+    for i in range(int(info[march.I_RECORDS])):
+        v, m, f, res, it = rec[i, :5]
+        x = rec_x[i].copy()
+        beta = rec_beta[i].copy()
+        flags, y_max = _flags(ws, x, P, beta)
+        records.append((float(v), Equilibrium(x, float(res), int(it), beta, flags, y_max),
+                        float(m), float(f)))
+    crossings = [(float(a), float(b), bool(up), int(r), float(est))
+                 for a, b, up, r, est in cross[:int(info[march.I_CROSSINGS])]]
+    lost = None
+    if status == march.LOST:
+        lost = (float(info[march.I_LOST]), records[int(info[march.I_LOST_REC])][1])
+    return _MarchRun(records, crossings, lost, int(info[march.I_EVALS]))
+
+
+_REASONS = {march.NO_DESCENT: "the line search found no descent",
+            march.NOT_CONVERGED: "Newton did not converge in 40 iterations"}
+_NONFINITE = {march.NONFINITE_RESIDUAL: "residual", march.NONFINITE_JACOBIAN: "Jacobian",
+              10 + march.BAD_JACOBIAN: "Jacobian at the equilibrium",
+              10 + march.BAD_EIGENVALUES: "eigenvalues"}
+
+
 def _collect(tr: _Tracer, result: CriticalResult, crossings, hopf_points: bool = True
              ) -> None:
     """Turn the crossings into intervals with the mode just above each start."""
     intervals: list[Interval] = []
     hi = result.equilibrium_lost_kmh or result.speed_range[1]
-    for a, b, up in crossings:
+    for a, b, up, near, estimate in crossings:
         from_start = b == result.speed_range[0]
-        cross = None if from_start or not hopf_points else tr.hopf(a, b)
+        cross = None if from_start or not hopf_points else tr.hopf(a, b, near)
         if cross is not None:
             speed = cross.speed_kmh
         else:
-            speed = a if from_start else tr.crossing(a, b)
+            speed = a if from_start else estimate
         if up and cross is not None and cross.refined:
             intervals.append(onset_interval(tr.ws, cross))
         elif up:

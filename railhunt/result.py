@@ -142,6 +142,9 @@ class CriticalResult:
     equilibrium_lost_kmh: float | None = None
     equilibrium_lost_beta: float | None = None
     evaluations: int = 0
+    #: only the first crossing to instability was sought (``--first``): the intervals
+    #: stop at the critical speed, and nothing above it was analysed
+    first_only: bool = False
 
     def set_intervals(self, intervals: list[Interval]) -> None:
         """The intervals, and the critical speed's fields from the first."""
