@@ -366,11 +366,19 @@ def _dip(m0, d0, m1, d1, w):
 
 
 @njit(cache=True)
-def _mode_switched(f_old, df_old, f_new, w):
-    """Whether the rightmost eigenvalue belongs to another mode than before, a step of
-    ``w`` km/h ago: its frequency is not where the old one's derivative (``df_old``, Hz
-    per km/h) leads (it missed by more than a quarter, and 0.2 Hz)."""
-    return abs(f_new - (f_old + df_old * w)) > max(0.2, 0.25 * max(f_old, f_new))
+def _mode_switched(rec, k0, k1):
+    """Whether the rightmost eigenvalues of records ``k0`` and ``k1`` belong to other
+    modes: they and their derivatives do not fit one smooth path (the trapezoidal rule
+    misses the change by more than a quarter of the change the derivatives predict,
+    plus 0.05 1/s)."""
+    w = rec[k1, R_V] - rec[k0, R_V]
+    two_pi = 2 * math.pi
+    re = rec[k1, R_M] - rec[k0, R_M] - 0.5 * (rec[k0, R_D] + rec[k1, R_D]) * w
+    im = two_pi * (rec[k1, R_FREQ] - rec[k0, R_FREQ]
+                   - 0.5 * (rec[k0, R_DF] + rec[k1, R_DF]) * w)
+    scale = 0.5 * w * (math.hypot(rec[k0, R_D], two_pi * rec[k0, R_DF])
+                       + math.hypot(rec[k1, R_D], two_pi * rec[k1, R_DF]))
+    return not math.hypot(re, im) <= 0.25 * scale + 0.05
 
 
 @njit(cache=True)
@@ -559,7 +567,7 @@ def march(residual, jacobian, beta, P, n, g, lo, hi, first, tol, newton_tol, blo
     st = _evaluate(residual, jacobian, x, p, n, blocks, offsets, ws, xdot, rec, 0, info)
     if st != OK:
         return NONFINITE
-    v, m, d, freq, dfq, r0 = lo, rec[0, R_M], rec[0, R_D], rec[0, R_FREQ], rec[0, R_DF], 0
+    v, m, d, r0 = lo, rec[0, R_M], rec[0, R_D], 0
     if m > 0:
         if not _add_crossing(cross, info, lo, lo, True, 0, lo):
             return TOO_LONG
@@ -624,9 +632,9 @@ def march(residual, jacobian, beta, P, n, g, lo, hi, first, tol, newton_tol, blo
         if _evaluate(residual, jacobian, xn, p, n, blocks, offsets, ws, xdn, rec, k,
                      info) != OK:
             return NONFINITE
-        mn, dn, fn = rec[k, R_M], rec[k, R_D], rec[k, R_FREQ]
+        mn, dn = rec[k, R_M], rec[k, R_D]
         w = vn - v
-        switched = _mode_switched(freq, dfq, fn, w)
+        switched = _mode_switched(rec, r0, k)
         if h > H_SWITCH and min(abs(m), abs(mn)) < SWITCH_BAND and switched:
             h = H_SWITCH  # another mode took over: look in between, more finely
             continue
@@ -650,7 +658,7 @@ def march(residual, jacobian, beta, P, n, g, lo, hi, first, tol, newton_tol, blo
         curv[:RATE_MEMORY - 1] = curv[1:].copy()
         curv[RATE_MEMORY - 1] = c
         h = min(_next_step(mn, dn, 2.0 * curv.max()), _continuation_step(w, xn, pred))
-        v, m, d, freq, dfq, r0 = vn, mn, dn, fn, rec[k, R_DF], k
+        v, m, d, r0 = vn, mn, dn, k
         x[:] = xn
         xdot[:] = xdn
     return DONE
