@@ -383,8 +383,10 @@ def onset_interval(ws: Workspace, cross: Crossing) -> Interval:
 def critical_speed(dof: int = 20, creep: str = "nonlinear", params=None,
                    track: str | None = None,
                    speed_range: tuple[float, float] | None = SPEED_RANGE,
-                   equations: str = "paper", hopf_points: bool = True) -> CriticalResult:
-    """The critical hunting speed and every interval of instability.
+                   equations: str = "paper", hopf_points: bool = True,
+                   first: bool = False) -> CriticalResult:
+    """The critical hunting speed and every interval of instability (with ``first``,
+    the critical speed only).
 
     Args:
         dof: 6, 14, 20 or 21 (an integral float such as 20.0 is taken as 20).
@@ -400,6 +402,9 @@ def critical_speed(dof: int = 20, creep: str = "nonlinear", params=None,
         hopf_points: refine each crossing on the Hopf system (with ``l1`` and its
             criticality) and the end of the branch on the fold system (the default);
             False for the plain search (see :func:`traced_search`).
+        first: stop at the first crossing to instability (the paper's question: the
+            critical speed, refined as always); the result says so (``first_only``)
+            and has at most one interval, open, and nothing above it analysed.
 
     Returns:
         A :class:`CriticalResult`.
@@ -412,7 +417,7 @@ def critical_speed(dof: int = 20, creep: str = "nonlinear", params=None,
     dof, creep, equations = inputs.model(dof, creep, equations)
     lo, hi = inputs.speed_range(speed_range)
     return search(dof, creep, inputs.parameters(params, track), (lo, hi), equations,
-                  bool(hopf_points))
+                  bool(hopf_points), bool(first))
 
 
 def iter_scan(dof: int = 20, creep: str = "nonlinear", params=None, track: str | None = None,
@@ -454,6 +459,9 @@ def _parser() -> argparse.ArgumentParser:
         description="Critical hunting speed of one model, with every interval of "
                     "instability in the speed range.")
     cli.add_model_args(ap, multiple=False)
+    ap.add_argument("--first", action="store_true",
+                    help="stop at the first crossing to instability (the critical speed "
+                         "only; faster)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     return ap
 
@@ -463,7 +471,7 @@ def _run(args) -> int:
     params = cli.parameters(args)
     result = critical_speed(args.dof, args.creep, params,
                             speed_range=cli.speed_range(args.speed_range),
-                            equations=args.equations)
+                            equations=args.equations, first=args.first)
     if args.json:
         print(json.dumps(result.as_dict(), indent=1))
     else:

@@ -91,7 +91,9 @@ def _scaled(f, n, g):
     top = 0.0
     for i in range(n, f.size):
         a = abs(f[i])
-        if not a <= top:  # NaN propagates
+        if a != a:
+            return np.nan
+        if a > top:
             top = a
     return top / g
 
@@ -124,11 +126,12 @@ def newton(residual, jacobian, x, p, n, g, max_iter, f, J):
                 s = 0.0
                 for j in range(n):
                     s += abs(J[n + i, j]) * abs(x[j])
-                if not s <= terms:
+                # non-finite exactly when a Jacobian entry is (inf * 0 is NaN)
+                if not math.isfinite(s):
+                    return NONFINITE_JACOBIAN, res, it
+                if s > terms:
                     terms = s
             terms /= g
-            if not math.isfinite(terms):
-                return NONFINITE_JACOBIAN, res, it
             converged = res <= RELATIVE_TOL * terms
         if converged:
             return CONVERGED, res, it

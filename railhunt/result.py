@@ -221,6 +221,8 @@ class CriticalResult:
         for iv in self.intervals:
             if iv.end_kmh is not None:
                 end = f"{iv.end_kmh:.2f} km/h"
+            elif self.first_only:
+                end = "an end not sought"
             elif self.equilibrium_lost_kmh is not None:
                 end = "the loss of equilibrium"
             else:
@@ -231,6 +233,9 @@ class CriticalResult:
             for what, c in (("onset", iv.onset), ("end", iv.end)):
                 if c is not None:
                     lines.append(f"    {what}: {crossing_text(c)}")
+        if self.first_only and self.vcr_kmh is not None:
+            lines.append(f"  only the first crossing to instability was sought (--first): "
+                         f"nothing above {self.vcr_kmh:.2f} km/h was analysed")
         if self.equilibrium_lost_kmh is not None:
             cause = ""
             if self.loss_cause:
@@ -268,5 +273,6 @@ class CriticalResult:
             "speed_range_kmh": list(self.speed_range),
             "params": self.params.as_dict(), "assumed": self.params.assumed(),
             "evaluations": self.evaluations,
+            "first_only": self.first_only,
         }
 

@@ -230,8 +230,15 @@ def test_command_line_names_its_flag_for_an_api_error(capsys):
 
 # --- 12: statuses say what the model can and cannot tell -------------------------------
 
+#: with mu = 0.001 a wheelset is beyond the flange clearance up to about 258 km/h; the
+#: equilibrium's lateral displacement changes sign near 264 km/h and is inside the
+#: clearance between about 258 and 268 km/h, so over the whole range the status depends
+#: on whether the march lands there (the compiled march does, at 268.46 km/h)
+OUTSIDE_RANGE = (10.0, 250.0)
+
+
 def test_flange_contact_throughout_is_outside_the_model():
-    r = critical.critical_speed(20, "nonlinear", {"mu": 0.001})
+    r = critical.critical_speed(20, "nonlinear", {"mu": 0.001}, speed_range=OUTSIDE_RANGE)
     assert r.status == "outside-model" and r.flags_throughout == ("flange", "saturated")
     assert r.kind == "divergence" and r.intervals[0].kind == "divergence"
     d = r.as_dict()
@@ -254,7 +261,7 @@ def test_every_sweep_row_carries_its_flags_kinds_and_status():
     # each flag's first speed refined to 0.005 km/h along the branch (Brent on its measure)
     assert row["first_flagged_kmh"] == "flange@413.2+saturated@424.03"
     bad = sweep.compute_point(sweep.Point(20, "nonlinear", (0.001,)), ("mu",), {}, "curved",
-                              (10.0, 700.0))
+                              OUTSIDE_RANGE)
     assert bad["status"] == "outside-model" and bad["kind"] == "divergence"
     assert bad["first_flagged_kmh"] == "flange@10.0+saturated@10.0"
     assert "outside the model" in bad["message"]
@@ -389,7 +396,7 @@ def test_toml_top_level_keys_and_parameters_table_merge(tmp_path):
 
 def test_sweep_table_does_not_show_an_outside_model_vcr(tmp_path, capsys):
     assert sweep.main(["--vary", "mu=0.001,0.2", "--dof", "20", "--quiet",
-                       "--out", str(tmp_path)]) == 0
+                       "--speed-range", "10:250", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     line = next(ln for ln in out.splitlines() if ln.strip().startswith("0.001"))
     assert "outside-model" in line
