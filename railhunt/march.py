@@ -665,3 +665,41 @@ def march(residual, jacobian, beta, P, n, g, lo, hi, first, tol, newton_tol, blo
         x[:] = xn
         xdot[:] = xdn
     return DONE
+
+
+@njit(types.int64(RESIDUAL, JACOBIAN, F8V, types.int64, types.float64, F8V,
+                  types.int64[::1], types.int64[::1], F8V), cache=True)
+def margins(residual, jacobian, P, n, g, speeds, blocks, offsets, out):
+    """The margin (largest real part of the eigenvalues) at each of ``speeds`` (km/h,
+    ascending), each equilibrium continued from the one before (a cold start at the
+    first): a dense scan at compiled speed, the reference the tests compare the search
+    with. Returns how many speeds were analysed before the first without an
+    equilibrium (or a non-finite kernel)."""
+    N = 2 * n
+    nbk = offsets.size - 1
+    size = 0
+    for b in range(nbk):
+        size += (offsets[b + 1] - offsets[b]) ** 2
+    cache_vals = np.empty(size)
+    cache_lam = np.full(nbk, complex(np.nan, np.nan))
+    J = np.empty((N, N))
+    f = np.empty(N)
+    p = P.copy()
+    x = np.zeros(N)
+    for i in range(speeds.size):
+        p[-1] = speeds[i] * KMH
+        out_, _, _ = newton(residual, jacobian, x, p, n, g, 40 if i == 0 else 10, f, J)
+        if out_ != CONVERGED:
+            return i
+        jacobian(x, p, J)
+        best = -np.inf
+        for b in range(nbk):
+            idx = blocks[offsets[b]:offsets[b + 1]]
+            nb = idx.size
+            wr = np.empty(nb)
+            wi = np.empty(nb)
+            if not _block_eigvals(J, idx, wr, wi):
+                return i
+            best = max(best, wr.max())
+        out[i] = best
+    return speeds.size

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from railhunt import kernels
+from railhunt import kernels, march
 from railhunt.analysis import (RESIDUAL_TOL, EquilibriumError, Workspace, equilibrium,
                                stability)
 from railhunt.critical import critical_speed, scan
@@ -203,6 +203,66 @@ def test_search_finds_every_crossing_on_random_designs(seed):
         for b in dense:
             assert b >= top or min([abs(a - b) for a in found] or [np.inf]) <= 0.51, \
                 (dof, creep, params, found, dense)
+
+
+def _dense_compiled(dof, creep, params):
+    """``_dense_crossings`` with the compiled margins (railhunt.march.margins): the same
+    1 km/h scan and continuation, without the eigenvectors the Python scan computes."""
+    ws = Workspace(kernels.load(dof, creep))
+    P = np.ascontiguousarray(Parameters(params).vector(10.0 * KMH))
+    speeds = np.arange(10.0, 701.0, 1.0)
+    m = np.empty(speeds.size)
+    count = march.margins(ws.k.residual, ws.k.jacobian, P, ws.k.n_coords, float(P[ws.g_index]),
+                          speeds, ws.block_index, ws.block_offsets, m)
+    if count == 0:
+        return None, None
+    up = np.flatnonzero((m[1:count] > 0) != (m[:count - 1] > 0))
+    return list(speeds[up + 1] - 0.5), speeds[count - 1] if count < speeds.size else 700.0
+
+
+def _table_design(rng):
+    """A design drawn across the whole parameter table: every physical parameter
+    log-uniform from half to twice its default (those whose default is 0 uniform to
+    2e4 N s/m), a curve of 2000 to 10000 m with 0 to 0.15 rad of cant or a tangent."""
+    from railhunt.params import table
+    params = {}
+    for name, info in table().items():
+        if name in ("R", "phise", "g"):
+            continue
+        if info.default == 0.0:
+            params[name] = float(rng.uniform(0.0, 2e4))
+        else:
+            params[name] = float(info.default * 2.0 ** rng.uniform(-1.0, 1.0))
+    if rng.random() < 0.3:
+        params.update(R=float("inf"), phise=0.0)
+    else:
+        params.update(R=float(rng.uniform(2000.0, 10000.0)), phise=float(rng.uniform(0, 0.15)))
+    return int(rng.choice(kernels.DOFS)), str(rng.choice(kernels.CREEPS)), params
+
+
+@pytest.mark.parametrize("chunk", range(4))
+def test_search_finds_every_crossing_on_designs_across_the_parameter_table(chunk):
+    """200 designs (4 x 50) with every parameter of the table drawn, against a dense
+    1 km/h scan: every crossing the scan sees is found. The scan is the compiled one
+    (about 0.1 s a design on a quiet machine, most of this test's time)."""
+    rng = np.random.default_rng(2000 + chunk)
+    checked = 0
+    for _ in range(50):
+        dof, creep, params = _table_design(rng)
+        try:
+            r = critical_speed(dof, creep, params)
+        except EquilibriumError:
+            assert _dense_compiled(dof, creep, params)[0] is None, (dof, creep, params)
+            continue
+        found = sorted([iv.start_kmh for iv in r.intervals if not iv.from_range_start]
+                       + [iv.end_kmh for iv in r.intervals if iv.end_kmh is not None])
+        dense, last = _dense_compiled(dof, creep, params)
+        top = min(last, r.equilibrium_lost_kmh or np.inf) - 1.0
+        for b in dense:
+            assert b >= top or min([abs(a - b) for a in found] or [np.inf]) <= 0.51, \
+                (dof, creep, params, found, dense)
+        checked += 1
+    assert checked >= 40  # the draws are designs the model can take, mostly
 
 
 def test_mode_switch_at_the_switch_step_does_not_hang():
