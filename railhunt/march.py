@@ -28,6 +28,7 @@ compiles once per machine and serves every generated module.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -98,10 +99,93 @@ def _scaled(f, n, g):
     return top / g
 
 
-@njit(types.Tuple((types.int64, types.float64, types.int64))(
-    RESIDUAL, JACOBIAN, F8V, F8V, types.int64, types.float64, types.int64, F8V, F8M),
-    cache=True)
-def newton(residual, jacobian, x, p, n, g, max_iter, f, J):
+@njit(cache=True)
+def _lu(A, piv):
+    """LU factorisation with partial pivoting of ``A`` in place (real or complex);
+    False where a pivot is zero or not finite (a singular matrix)."""
+    n = A.shape[0]
+    for k in range(n):
+        best, r = -1.0, k
+        for i in range(k, n):
+            a = abs(A[i, k])
+            if a > best:
+                best, r = a, i
+        if not (best > 0.0 and math.isfinite(best)):
+            return False
+        piv[k] = r
+        if r != k:
+            for j in range(n):
+                A[k, j], A[r, j] = A[r, j], A[k, j]
+        inv = 1.0 / A[k, k]
+        for i in range(k + 1, n):
+            A[i, k] *= inv
+            l = A[i, k]
+            if l != 0:
+                for j in range(k + 1, n):
+                    A[i, j] -= l * A[k, j]
+    return True
+
+
+@njit(cache=True)
+def _lu_solve(A, piv, b):
+    """Solve ``A x = b`` in place in ``b`` from :func:`_lu`'s factors."""
+    n = A.shape[0]
+    for k in range(n):
+        r = piv[k]
+        if r != k:
+            b[k], b[r] = b[r], b[k]
+    for i in range(n):
+        s = b[i]
+        for j in range(i):
+            s -= A[i, j] * b[j]
+        b[i] = s
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for j in range(i + 1, n):
+            s -= A[i, j] * b[j]
+        b[i] = s / A[i, i]
+
+
+@njit(cache=True)
+def _lu_solve_transposed(A, piv, b):
+    """Solve ``A^T x = b`` in place in ``b`` from :func:`_lu`'s factors
+    (``P A = L U``, so ``A^T = U^T L^T P``)."""
+    n = A.shape[0]
+    for i in range(n):
+        s = b[i]
+        for j in range(i):
+            s -= A[j, i] * b[j]
+        b[i] = s / A[i, i]
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for j in range(i + 1, n):
+            s -= A[j, i] * b[j]
+        b[i] = s
+    for k in range(n - 1, -1, -1):
+        r = piv[k]
+        if r != k:
+            b[k], b[r] = b[r], b[k]
+
+
+def _on_first_call(signature):
+    """``njit(signature, cache=True)``, compiled (or loaded from numba's cache) at the
+    first call instead of at import: a process pays only for the entry points it
+    uses (each compiles its callees into itself)."""
+    def wrap(fn):
+        compiled = None
+
+        @functools.wraps(fn)
+        def call(*args):
+            nonlocal compiled
+            if compiled is None:
+                compiled = njit(signature, cache=True)(fn)
+            return compiled(*args)
+        return call
+    return wrap
+
+
+@njit(cache=True)
+def _newton(residual, jacobian, x, p, n, g, max_iter, f, J):
     """Damped Newton solve of ``f(x) = 0`` over the coordinates ``x[:n]`` (rates zero),
     in place; see :func:`railhunt.analysis.equilibrium` for the convergence test.
 
@@ -116,7 +200,9 @@ def newton(residual, jacobian, x, p, n, g, max_iter, f, J):
     if not math.isfinite(res):
         return NONFINITE_RESIDUAL, res, 0
     trial = x.copy()
-    rhs = np.empty(n)
+    dq = np.empty(n)
+    A = np.empty((n, n))
+    piv = np.empty(n, dtype=np.int64)
     for it in range(max_iter + 1):
         converged = res <= RESIDUAL_TOL
         if not converged:
@@ -137,14 +223,16 @@ def newton(residual, jacobian, x, p, n, g, max_iter, f, J):
             return CONVERGED, res, it
         if it == max_iter:
             break
-        A = np.ascontiguousarray(J[n:, :n])
+        A[:, :] = J[n:, :n]
         for i in range(n):
-            rhs[i] = -f[n + i]
-        try:
-            dq = np.linalg.solve(A, rhs)
-        except Exception:  # singular
-            break
-        if not np.all(np.isfinite(dq)):
+            dq[i] = -f[n + i]
+        if not _lu(A, piv):
+            break  # singular
+        _lu_solve(A, piv, dq)
+        finite = True
+        for i in range(n):
+            finite = finite and math.isfinite(dq[i])
+        if not finite:
             break
         step = 1.0
         new = res
@@ -200,11 +288,13 @@ def _speed_derivative(residual, jacobian, x, p, n, J, lam, idx, xdot, f, Jp, Jm)
     for i in range(n):
         rhs[i] = -(fp[n + i] - f[n + i]) / (2 * e)
     xdot[:] = 0.0
-    try:
-        xdot[:n] = np.linalg.solve(np.ascontiguousarray(J[n:, :n]), rhs)
-    except Exception:
+    A = np.ascontiguousarray(J[n:, :n])
+    piv = np.empty(max(n, idx.size), dtype=np.int64)
+    if not _lu(A, piv):
         xdot[:] = np.nan
         return complex(np.nan, np.nan)
+    _lu_solve(A, piv, rhs)
+    xdot[:n] = rhs
     xs = x.copy()
     for i in range(n):
         xs[i] = x[i] + e * xdot[i]
@@ -218,23 +308,18 @@ def _speed_derivative(residual, jacobian, x, p, n, J, lam, idx, xdot, f, Jp, Jm)
     nb = idx.size
     sigma = lam + 1e-10 * (1.0 + abs(lam))
     M = np.empty((nb, nb), dtype=np.complex128)
-    Mt = np.empty((nb, nb), dtype=np.complex128)
     for i in range(nb):
         for j in range(nb):
             M[i, j] = J[idx[i], idx[j]]
-            Mt[j, i] = J[idx[i], idx[j]]
         M[i, i] -= sigma
-        Mt[i, i] -= sigma
-    start = np.empty(nb, dtype=np.complex128)
+    q = np.empty(nb, dtype=np.complex128)
     for i in range(nb):
-        start[i] = 1.0 + 0.1 * i / nb  # not orthogonal to an eigenvector in practice
-    try:
-        q = np.linalg.solve(M, start)
-        w = np.linalg.solve(Mt, start)
-    except Exception:
+        q[i] = 1.0 + 0.1 * i / nb  # not orthogonal to an eigenvector in practice
+    w = q.copy()
+    if not _lu(M, piv):
         return complex(np.nan, np.nan)
-    q /= np.linalg.norm(q)
-    w /= np.linalg.norm(w)
+    _lu_solve(M, piv, q)
+    _lu_solve_transposed(M, piv, w)
     num = 0.0j
     den = 0.0j
     for i in range(nb):
@@ -292,9 +377,8 @@ def _analyse(residual, jacobian, x, p, n, blocks, offsets, cache_vals, cache_lam
     return OK, best, d
 
 
-@njit(types.Tuple((types.int64, types.complex128, types.complex128))(
-    RESIDUAL, JACOBIAN, F8V, F8V, types.int64, types.int64[::1], types.int64[::1], F8V),
-    cache=True)
+@_on_first_call(types.Tuple((types.int64, types.complex128, types.complex128))(
+    RESIDUAL, JACOBIAN, F8V, F8V, types.int64, types.int64[::1], types.int64[::1], F8V))
 def rightmost(residual, jacobian, x, p, n, blocks, offsets, xdot):
     """The rightmost eigenvalue at the equilibrium ``x`` (upper half plane) and its
     derivative in speed along the branch (per m/s); ``xdot`` gets ``dx/dV``."""
@@ -317,7 +401,7 @@ def _solve(residual, jacobian, beta, x, p, v, n, g, max_iter, f, J, rec, rec_x, 
     as record ``nrec``. Returns the outcome; a failure's speed, residual and largest
     beta go to ``info``."""
     p[-1] = v * KMH
-    out, res, it = newton(residual, jacobian, x, p, n, g, max_iter, f, J)
+    out, res, it = _newton(residual, jacobian, x, p, n, g, max_iter, f, J)
     b = np.empty(rec_beta.shape[1])
     beta(x, p, b)
     if out != CONVERGED:
@@ -489,8 +573,8 @@ def _bracket(residual, jacobian, beta, p, n, g, blocks, offsets, ws, rec, rec_x,
             for i in range(N):
                 xt[i] = xb[i] + tb[i] * (r - vb) * KMH
         k = int(info[I_RECORDS])
-        out = _solve(residual, jacobian, beta, xt, p, r, n, g, 10, ws[0], ws[1], rec, rec_x,
-                     rec_beta, k, info)
+        out = _solve(residual, jacobian, beta, xt, p, r, n, g, np.int64(10), ws[0], ws[1],
+                     rec, rec_x, rec_beta, k, info)
         if out == -1:
             return TOO_LONG
         if out == NONFINITE_RESIDUAL or out == NONFINITE_JACOBIAN:
@@ -526,7 +610,7 @@ MARCH_SIGNATURE = types.int64(
     types.int64[::1], F8M, F8M, F8M, F8M, F8V)
 
 
-@njit(MARCH_SIGNATURE, cache=True)
+@_on_first_call(MARCH_SIGNATURE)
 def march(residual, jacobian, beta, P, n, g, lo, hi, first, tol, newton_tol, blocks,
           offsets, rec, rec_x, rec_beta, cross, info):
     """March from ``lo`` to ``hi`` km/h (the kernel parameters ``P``, speed last, are
@@ -559,20 +643,22 @@ def march(residual, jacobian, beta, P, n, g, lo, hi, first, tol, newton_tol, blo
     info[I_CROSSINGS] = 0
     info[I_EVALS] = 0
     x = np.zeros(N)
-    out = _solve(residual, jacobian, beta, x, p, lo, n, g, 40, ws[0], ws[1], rec, rec_x,
-                 rec_beta, 0, info)
+    # numba compiles a callee once per literal argument: the counts are typed int64
+    zero, cold, warm = np.int64(0), np.int64(40), np.int64(10)
+    out = _solve(residual, jacobian, beta, x, p, lo, n, g, cold, ws[0], ws[1], rec, rec_x,
+                 rec_beta, zero, info)
     if out == NONFINITE_RESIDUAL or out == NONFINITE_JACOBIAN:
         return NONFINITE
     if out != CONVERGED:
         return FAILED_START
     info[I_RECORDS] = 1
     xdot = np.empty(N)
-    st = _evaluate(residual, jacobian, x, p, n, blocks, offsets, ws, xdot, rec, 0, info)
+    st = _evaluate(residual, jacobian, x, p, n, blocks, offsets, ws, xdot, rec, zero, info)
     if st != OK:
         return NONFINITE
-    v, m, d, r0 = lo, rec[0, R_M], rec[0, R_D], 0
+    v, m, d, r0 = lo, rec[0, R_M], rec[0, R_D], zero
     if m > 0:
-        if not _add_crossing(cross, info, lo, lo, True, 0, lo):
+        if not _add_crossing(cross, info, lo, lo, m > 0, zero, lo):
             return TOO_LONG
         if first:
             return DONE
@@ -590,7 +676,7 @@ def march(residual, jacobian, beta, P, n, g, lo, hi, first, tol, newton_tol, blo
             xn[i] = x[i] + xdot[i] * (vn - v) * KMH  # the tangent predictor
         pred = xn.copy()
         k = int(info[I_RECORDS])
-        out = _solve(residual, jacobian, beta, xn, p, vn, n, g, 10, ws[0], ws[1], rec,
+        out = _solve(residual, jacobian, beta, xn, p, vn, n, g, warm, ws[0], ws[1], rec,
                      rec_x, rec_beta, k, info)
         if out == -1:
             return TOO_LONG
@@ -607,7 +693,7 @@ def march(residual, jacobian, beta, P, n, g, lo, hi, first, tol, newton_tol, blo
                 mid = 0.5 * (v_ok + v_bad)
                 xt[:] = rec_x[k_ok]
                 k = int(info[I_RECORDS])
-                out = _solve(residual, jacobian, beta, xt, p, mid, n, g, 10, ws[0], ws[1],
+                out = _solve(residual, jacobian, beta, xt, p, mid, n, g, warm, ws[0], ws[1],
                              rec, rec_x, rec_beta, k, info)
                 if out == -1:
                     return TOO_LONG
@@ -667,8 +753,8 @@ def march(residual, jacobian, beta, P, n, g, lo, hi, first, tol, newton_tol, blo
     return DONE
 
 
-@njit(types.int64(RESIDUAL, JACOBIAN, F8V, types.int64, types.float64, F8V,
-                  types.int64[::1], types.int64[::1], F8V), cache=True)
+@_on_first_call(types.int64(RESIDUAL, JACOBIAN, F8V, types.int64, types.float64, F8V,
+                            types.int64[::1], types.int64[::1], F8V))
 def margins(residual, jacobian, P, n, g, speeds, blocks, offsets, out):
     """The margin (largest real part of the eigenvalues) at each of ``speeds`` (km/h,
     ascending), each equilibrium continued from the one before (a cold start at the
@@ -688,7 +774,8 @@ def margins(residual, jacobian, P, n, g, speeds, blocks, offsets, out):
     x = np.zeros(N)
     for i in range(speeds.size):
         p[-1] = speeds[i] * KMH
-        out_, _, _ = newton(residual, jacobian, x, p, n, g, 40 if i == 0 else 10, f, J)
+        out_, _, _ = _newton(residual, jacobian, x, p, n, g, np.int64(40 if i == 0 else 10),
+                             f, J)
         if out_ != CONVERGED:
             return i
         jacobian(x, p, J)
@@ -703,3 +790,10 @@ def margins(residual, jacobian, P, n, g, speeds, blocks, offsets, out):
             best = max(best, wr.max())
         out[i] = best
     return speeds.size
+
+
+#: :func:`_newton` as an entry point from Python (the search calls it compiled, inside
+#: :func:`march`)
+newton = _on_first_call(types.Tuple((types.int64, types.float64, types.int64))(
+    RESIDUAL, JACOBIAN, F8V, F8V, types.int64, types.float64, types.int64, F8V, F8M))(
+    _newton.py_func)

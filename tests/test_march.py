@@ -28,7 +28,7 @@ def test_compiled_newton_is_the_equilibrium_solver(dof, creep):
         out, res, it = march.newton(k.residual, k.jacobian, x, p, k.n_coords, 9.81, 40,
                                     np.empty(k.n_states), np.empty((k.n_states,) * 2))
         assert out == march.CONVERGED and it == eq.iterations
-        np.testing.assert_allclose(x, eq.x, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(x, eq.x, rtol=1e-12, atol=1e-16)  # own LU: round-off
 
 
 @pytest.mark.parametrize("v", [200.0, 353.0, 420.0])
