@@ -24,6 +24,7 @@ import numpy as np
 from benchmarks.common import REPO, alternating_us, machine, run_python
 from benchmarks.distributed import bench_distributed
 from benchmarks.hopf import bench_hopf
+from benchmarks.march import bench_march
 from benchmarks.sweep_interrupt import bench_sweep_interrupt
 from benchmarks.scan import bench_scan
 from benchmarks.modes import bench_modes
@@ -189,10 +190,11 @@ def bench_sweep(rep: Report, quick: bool) -> None:
         env = {"NUMBA_CACHE_DIR": str(cache)}  # cold first, then warm from the same cache
         cold = run(1, env)
         rep.add("sweep_default_cold_s", cold, "s",
-                f"{points} points, --jobs 1, empty numba cache (target <= 60)")
+                f"{points} points, --jobs 1, empty numba cache (target <= 20)")
         for jobs in (1, 2):
             t = run(jobs, env)
-            rep.add(f"sweep_default_warm_jobs{jobs}_s", t, "s", f"{points} points")
+            rep.add(f"sweep_default_warm_jobs{jobs}_s", t, "s", f"{points} points"
+                    + (" (target <= 0.6)" if jobs == 1 else ""))
             rep.add(f"sweep_points_per_s_jobs{jobs}", points / t, "points/s")
 
 
@@ -224,6 +226,7 @@ def main(argv: list[str] | None = None) -> int:
     bench_kernels(rep, alts, args.quick)
     bench_derivatives(rep, args.quick)
     bench_critical(rep, alts, args.quick)
+    bench_march(rep, alts, args.quick)
     bench_sweep(rep, args.quick)
     bench_sweep_interrupt(rep, args.quick)
     bench_scan(rep, args.quick)
