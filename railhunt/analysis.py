@@ -2,8 +2,7 @@
 
 The equilibrium has all rates zero, so Newton's method runs on the acceleration half
 of ``f`` over the coordinates, with the generated exact Jacobian block and a
-backtracking line search (damped Newton), compiled (:func:`railhunt.march.newton`, the
-solver the search's march uses). Stability comes from all eigenvalues of
+backtracking line search (damped Newton). Stability comes from all eigenvalues of
 the full Jacobian there.
 """
 
@@ -13,12 +12,18 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.linalg.lapack import dgesv
 
-from railhunt import march
 from railhunt.kernels import Kernels
-from railhunt.march import MIN_STEP, RELATIVE_TOL, RESIDUAL_TOL  # noqa: F401 (this API)
 from railhunt.params import KMH
 
+#: equilibrium tolerance on max |f_i| / g (accelerations scaled by gravity) ...
+RESIDUAL_TOL = 1e-10
+#: ... or on max |f_i| relative to the largest terms being balanced, where those are so
+#: large that round-off alone exceeds RESIDUAL_TOL (see :func:`equilibrium`)
+RELATIVE_TOL = 1e-13
+#: smallest damping factor of a Newton step before the solve is declared failed
+MIN_STEP = 1.0 / 256
 SATURATION_BETA = 3.0
 FLAG_FLANGE = "flange"
 FLAG_SATURATED = "saturated"
@@ -107,6 +112,10 @@ class Equilibrium:
     y_max: float
 
 
+def _scaled(f: np.ndarray, n: int, g: float) -> float:
+    return max(f[n:].max(), -f[n:].min()) / g
+
+
 def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
                 max_iter: int | None = None) -> Equilibrium:
     """Damped Newton solve of ``f(x) = 0`` with zero rates.
@@ -139,21 +148,50 @@ def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
     n = k.n_coords
     if max_iter is None:
         max_iter = 40 if x0 is None else 10
-    p = np.ascontiguousarray(p, dtype=float)
+    g = p[ws.g_index]
     x = np.zeros(k.n_states) if x0 is None else np.array(x0, dtype=float)
+    x[n:] = 0.0
     speed_kmh = p[-1] / KMH
-    out, res, it = march.newton(k.residual, k.jacobian, x, p, n, float(p[ws.g_index]),
-                                int(max_iter), ws.f, ws.J)
-    if out == march.NONFINITE_RESIDUAL:
+    k.residual(x, p, ws.f)
+    res = _scaled(ws.f, n, g)
+    if not np.isfinite(res):
         raise NonFiniteError(speed_kmh, "residual")
-    if out == march.NONFINITE_JACOBIAN:
-        raise NonFiniteError(speed_kmh, "Jacobian")
+    for it in range(max_iter + 1):
+        converged = res <= RESIDUAL_TOL
+        if not converged:
+            k.jacobian(x, p, ws.J)
+            A = ws.J[n:, :n]
+            # |J| |q| is non-finite exactly when a Jacobian entry is (inf * 0 is NaN)
+            with np.errstate(invalid="ignore", over="ignore"):  # told below, as one error
+                terms = float((np.abs(A) @ np.abs(x[:n])).max(initial=0.0)) / g
+            if not math.isfinite(terms):
+                raise NonFiniteError(speed_kmh, "Jacobian")
+            converged = res <= RELATIVE_TOL * terms
+        if converged:
+            k.beta(x, p, ws.b)
+            return _finish(ws, x, p, res, it, ws.b.copy())
+        if it == max_iter:
+            break
+        # LAPACK's gesv directly: numpy.linalg.solve costs more in overhead than in work
+        _, _, dq, info = dgesv(A, -ws.f[n:])
+        if info != 0 or not np.all(np.isfinite(dq)):
+            break
+        step, trial = 1.0, x.copy()
+        while step >= MIN_STEP:
+            trial[:n] = x[:n] + step * dq
+            k.residual(trial, p, ws.f)
+            new = _scaled(ws.f, n, g)
+            if np.isfinite(new) and new <= (1.0 - 1e-4 * step) * res:
+                break
+            step *= 0.5
+        else:
+            k.beta(x, p, ws.b)
+            raise EquilibriumError(speed_kmh, res, float(ws.b.max(initial=0.0)),
+                                   "the line search found no descent")
+        x, res = trial, new
     k.beta(x, p, ws.b)
-    if out == march.CONVERGED:
-        return _finish(ws, x, p, res, it, ws.b.copy())
-    reason = ("the line search found no descent" if out == march.NO_DESCENT
-              else f"Newton did not converge in {max_iter} iterations")
-    raise EquilibriumError(speed_kmh, res, float(ws.b.max(initial=0.0)), reason)
+    raise EquilibriumError(speed_kmh, res, float(ws.b.max(initial=0.0)),
+                           f"Newton did not converge in {max_iter} iterations")
 
 
 def _finish(ws: Workspace, x, p, res, it, beta) -> Equilibrium:

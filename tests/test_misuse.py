@@ -8,7 +8,6 @@ import sys
 import warnings
 
 import numpy as np
-from numba import njit
 import pytest
 
 from railhunt import cli, critical, figures, kernels, scan, sweep
@@ -155,11 +154,8 @@ def test_eigenvalues_are_not_taken_of_a_non_finite_jacobian():
     k = kernels.load(20, "nonlinear")
     n = k.n_coords
 
-    generated = k.jacobian
-
-    @njit  # kernels are compiled functions (the equilibrium solver is compiled)
     def jacobian(x, p, out):  # finite in the coordinates' block, not in the rates'
-        generated(x, p, out)
+        k.jacobian(x, p, out)
         out[n:, n:] = np.inf
 
     ws = Workspace(dataclasses.replace(k, jacobian=jacobian))
