@@ -189,6 +189,18 @@ def _random_design(rng):
     return int(rng.choice([6, 14, 20])), str(rng.choice(["linear", "nonlinear"])), params
 
 
+def _assert_finds_the_dense_crossings(r, dense_scan):
+    """Every crossing of a dense scan (crossings, last speed analysed) below where
+    either march lost the branch is within 0.51 km/h of one the search found."""
+    dense, last = dense_scan
+    found = sorted([iv.start_kmh for iv in r.intervals if not iv.from_range_start]
+                   + [iv.end_kmh for iv in r.intervals if iv.end_kmh is not None])
+    top = min(last, r.equilibrium_lost_kmh or np.inf) - 1.0
+    for b in dense:
+        assert b >= top or min([abs(a - b) for a in found] or [np.inf]) <= 0.51, \
+            (r.dof, r.creep, r.params.values, found, dense)
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_search_finds_every_crossing_on_random_designs(seed):
     """Random suspension designs over the figures' ranges, against the dense scan."""
@@ -196,13 +208,7 @@ def test_search_finds_every_crossing_on_random_designs(seed):
     for _ in range(6):
         dof, creep, params = _random_design(rng)
         r = critical_speed(dof, creep, params)
-        found = sorted([iv.start_kmh for iv in r.intervals if not iv.from_range_start]
-                       + [iv.end_kmh for iv in r.intervals if iv.end_kmh is not None])
-        dense, last = _dense_crossings(dof, creep, params)
-        top = min(last, r.equilibrium_lost_kmh or np.inf) - 1.0
-        for b in dense:
-            assert b >= top or min([abs(a - b) for a in found] or [np.inf]) <= 0.51, \
-                (dof, creep, params, found, dense)
+        _assert_finds_the_dense_crossings(r, _dense_crossings(dof, creep, params))
 
 
 def _dense_compiled(dof, creep, params):
@@ -254,13 +260,7 @@ def test_search_finds_every_crossing_on_designs_across_the_parameter_table(chunk
         except EquilibriumError:
             assert _dense_compiled(dof, creep, params)[0] is None, (dof, creep, params)
             continue
-        found = sorted([iv.start_kmh for iv in r.intervals if not iv.from_range_start]
-                       + [iv.end_kmh for iv in r.intervals if iv.end_kmh is not None])
-        dense, last = _dense_compiled(dof, creep, params)
-        top = min(last, r.equilibrium_lost_kmh or np.inf) - 1.0
-        for b in dense:
-            assert b >= top or min([abs(a - b) for a in found] or [np.inf]) <= 0.51, \
-                (dof, creep, params, found, dense)
+        _assert_finds_the_dense_crossings(r, _dense_compiled(dof, creep, params))
         checked += 1
     assert checked >= 40  # the draws are designs the model can take, mostly
 
