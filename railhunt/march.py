@@ -35,15 +35,10 @@ import numpy as np
 from numba import njit, types
 from numba.np.linalg import _dummy_liveness_func
 
+# the equilibrium's tolerances are those of the Python solver, which the other analyses use
+from railhunt.analysis import MIN_STEP, RELATIVE_TOL, RESIDUAL_TOL
 from railhunt.compiled import F8M, F8V, JACOBIAN, RESIDUAL
 
-#: equilibrium tolerance on max |f_i| / g (accelerations scaled by gravity) ...
-RESIDUAL_TOL = 1e-10
-#: ... or on max |f_i| relative to the largest terms being balanced (see
-#: :func:`railhunt.analysis.equilibrium`)
-RELATIVE_TOL = 1e-13
-#: smallest damping factor of a Newton step before the solve is declared failed
-MIN_STEP = 1.0 / 256
 
 # the outcome of newton()
 CONVERGED, NO_DESCENT, NOT_CONVERGED, NONFINITE_RESIDUAL, NONFINITE_JACOBIAN = range(5)
@@ -187,7 +182,8 @@ def _on_first_call(signature):
 @njit(cache=True)
 def _newton(residual, jacobian, x, p, n, g, max_iter, f, J):
     """Damped Newton solve of ``f(x) = 0`` over the coordinates ``x[:n]`` (rates zero),
-    in place; see :func:`railhunt.analysis.equilibrium` for the convergence test.
+    in place: the steps of :func:`railhunt.analysis.equilibrium` (its convergence test,
+    line search and failures), compiled for the march.
 
     Returns:
         (outcome, scaled residual, iterations): ``CONVERGED``, ``NO_DESCENT``,
