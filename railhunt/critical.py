@@ -1,24 +1,13 @@
 """Critical hunting speed: every interval of instability in a speed range.
 
-The search marches up the speed range with continuation in speed (each equilibrium
-starts Newton from the previous one), computing the largest real part ``m(V)`` of the
-eigenvalues at each equilibrium. Each crossing of ``m = 0`` is refined with Brent's
-method to better than 0.01 km/h.
-
-Guard against missed crossings: the step is bounded by the distance ``m`` can travel
-at the rate it has recently changed. With ``L`` twice the largest ``|dm/dV|`` over
-the last ``RATE_MEMORY`` steps (a local Lipschitz estimate of ``m``), no crossing is
-expected within ``|m| / L`` of the current speed, so that is the next step (between
-``H_MIN`` and ``H_MAX``).
-Far from the axis the march takes ``H_MAX`` steps; near it, or where the margin
-changes fast (as it does where creep saturates), it slows down to ``H_MIN``. The
-step is also shortened where the secant predictor of the equilibrium misses by more
-than ``PREDICTOR_TOL`` (relative), which slows the march approaching a fold of the
-equilibrium branch, where the margin can change abruptly; and a step longer than
-``H_SWITCH`` is taken again at that length when the rightmost eigenvalue's frequency
-jumps across it (another mode took over, so the margin may have dipped in between)
-and the margin at either end is within ``SWITCH_BAND`` of zero. The tests compare the
-search with a dense 1 km/h scan on the paper's cases.
+The search marches up the speed range with continuation in speed, computing the
+largest real part ``m(V)`` of the eigenvalues at each equilibrium and its derivative
+in speed; the march runs compiled in one call (:mod:`railhunt.march`, which states the
+guard against missed crossings: a quadratic bound on the step from ``m``, ``m'`` and
+the recent curvature, a Hermite check for dips inside a step, a mode-switch retake and
+a predictor rule before folds). Each sign change it brackets is refined on the Hopf
+system (:mod:`railhunt.hopf`), or without Hopf points narrowed to ``XTOL``. The tests
+compare the search with a dense 1 km/h scan on the paper's cases and on random designs.
 
 If the equilibrium branch followed from the lowest speed ends (a fold: no equilibrium
 near it above), the search stops there and says so, with the cause only where the last

@@ -22,6 +22,22 @@ same exactly (tests/test_march.py compares), but compiling them costs about 16 s
 model from an empty cache (20-DOF nonlinear), the whole budget of a cold sweep; the
 Hopf and fold systems take their speed columns the same way (:mod:`railhunt.hopf`).
 
+The guard against missed crossings (the step from a point with margin ``m``, its slope
+``m'`` per km/h, between ``H_MIN`` and ``H_MAX``):
+
+1. the longest step in which ``|m| + b s - K s^2 / 2`` stays positive (``b`` the slope
+   away from zero, ``K`` twice the margin's largest curvature over the last
+   ``RATE_MEMORY`` steps, measured from the change of slope and from each end's tangent
+   against the secant); where ``m`` heads for zero, at least ``OVERSHOOT`` times the
+   distance its tangent predicts, so the crossing is bracketed closely;
+2. a step whose ends have the same sign but whose cubic Hermite interpolant crosses
+   zero inside is retaken up to the dip (:func:`_dip`);
+3. a step longer than ``H_SWITCH`` is retaken at that length where the eigenvalues at
+   its ends do not fit one smooth path (:func:`_mode_switched`) and either end's
+   margin is within ``SWITCH_BAND`` of zero;
+4. the step shrinks where the tangent predictor misses the equilibrium by more than
+   ``PREDICTOR_TOL`` (relative), as it does approaching a fold.
+
 Kernels are passed as first-class functions (:mod:`railhunt.compiled`), so the march
 compiles once per machine and serves every generated module.
 """
