@@ -99,6 +99,20 @@ _geev = types.ExternalFunction("numba_ez_rgeev", types.intc(
 
 
 @njit(cache=True)
+def _copy(dst, src):
+    """``dst[:] = src`` for vectors (plain loops compile faster than array expressions:
+    the march's cold compile is most of a cold search's)."""
+    for i in range(src.size):
+        dst[i] = src[i]
+
+
+@njit(cache=True)
+def _fill(dst, value):
+    for i in range(dst.size):
+        dst[i] = value
+
+
+@njit(cache=True)
 def _scaled(f, n, g):
     top = 0.0
     for i in range(n, f.size):
@@ -211,7 +225,8 @@ def _newton(residual, jacobian, x, p, n, g, max_iter, f, J):
     res = _scaled(f, n, g)
     if not math.isfinite(res):
         return NONFINITE_RESIDUAL, res, 0
-    trial = x.copy()
+    trial = np.empty(x.size)
+    _copy(trial, x)
     dq = np.empty(n)
     A = np.empty((n, n))
     piv = np.empty(n, dtype=np.int64)
@@ -235,7 +250,9 @@ def _newton(residual, jacobian, x, p, n, g, max_iter, f, J):
             return CONVERGED, res, it
         if it == max_iter:
             break
-        A[:, :] = J[n:, :n]
+        for i in range(n):
+            for j in range(n):
+                A[i, j] = J[n + i, j]
         for i in range(n):
             dq[i] = -f[n + i]
         if not _lu(A, piv):
@@ -259,7 +276,8 @@ def _newton(residual, jacobian, x, p, n, g, max_iter, f, J):
         else:
             residual(x, p, f)
             return NO_DESCENT, res, it
-        x[:n] = trial[:n]
+        for i in range(n):
+            x[i] = trial[i]
         res = new
     return NOT_CONVERGED, res, max_iter
 
@@ -290,7 +308,8 @@ def _speed_derivative(residual, jacobian, x, p, n, J, lam, idx, xdot, f, Jp, Jm)
     N = x.size
     V = p[-1]
     e = SPEED_STEP * max(1.0, abs(V))
-    pp = p.copy()
+    pp = np.empty(p.size)
+    _copy(pp, p)
     pp[-1] = V + e
     fp = np.empty(N)
     residual(x, pp, fp)
@@ -299,15 +318,20 @@ def _speed_derivative(residual, jacobian, x, p, n, J, lam, idx, xdot, f, Jp, Jm)
     rhs = np.empty(n)
     for i in range(n):
         rhs[i] = -(fp[n + i] - f[n + i]) / (2 * e)
-    xdot[:] = 0.0
-    A = np.ascontiguousarray(J[n:, :n])
+    _fill(xdot, 0.0)
+    A = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            A[i, j] = J[n + i, j]
     piv = np.empty(max(n, idx.size), dtype=np.int64)
     if not _lu(A, piv):
-        xdot[:] = np.nan
+        _fill(xdot, np.nan)
         return complex(np.nan, np.nan)
     _lu_solve(A, piv, rhs)
-    xdot[:n] = rhs
-    xs = x.copy()
+    for i in range(n):
+        xdot[i] = rhs[i]
+    xs = np.empty(N)
+    _copy(xs, x)
     for i in range(n):
         xs[i] = x[i] + e * xdot[i]
     pp[-1] = V + e
@@ -327,7 +351,8 @@ def _speed_derivative(residual, jacobian, x, p, n, J, lam, idx, xdot, f, Jp, Jm)
     q = np.empty(nb, dtype=np.complex128)
     for i in range(nb):
         q[i] = 1.0 + 0.1 * i / nb  # not orthogonal to an eigenvector in practice
-    w = q.copy()
+    w = np.empty(nb, dtype=np.complex128)
+    _copy(w, q)
     if not _lu(M, piv):
         return complex(np.nan, np.nan)
     _lu_solve(M, piv, q)
@@ -399,7 +424,8 @@ def rightmost(residual, jacobian, x, p, n, blocks, offsets, xdot):
     size = 0
     for b in range(nbk):
         size += (offsets[b + 1] - offsets[b]) ** 2
-    cache_lam = np.full(nbk, complex(np.nan, np.nan))
+    cache_lam = np.empty(nbk, dtype=np.complex128)
+    _fill(cache_lam, complex(np.nan, np.nan))
     return _analyse(residual, jacobian, x, p, n, blocks, offsets, np.empty(size), cache_lam,
                     np.empty((N, N)), xdot, np.empty(N), np.empty((N, N)), np.empty((N, N)))
 
@@ -418,14 +444,19 @@ def _solve(residual, jacobian, beta, x, p, v, n, g, max_iter, f, J, rec, rec_x, 
     beta(x, p, b)
     if out != CONVERGED:
         info[I_SPEED], info[I_WHAT], info[I_RES] = v, out, res
-        info[I_BETA] = b.max() if b.size else 0.0
+        top = 0.0
+        for i in range(b.size):
+            top = max(top, b[i]) if i else b[i]
+        info[I_BETA] = top
         return out
     if nrec >= rec.shape[0]:
         return -1
     rec[nrec, R_V], rec[nrec, R_RES], rec[nrec, R_ITER] = v, res, it
     rec[nrec, R_M] = rec[nrec, R_FREQ] = rec[nrec, R_D] = rec[nrec, R_DF] = np.nan
-    rec_x[nrec] = x
-    rec_beta[nrec] = b
+    for i in range(x.size):
+        rec_x[nrec, i] = x[i]
+    for i in range(b.size):
+        rec_beta[nrec, i] = b[i]
     return CONVERGED
 
 
@@ -498,8 +529,10 @@ def _evaluate(residual, jacobian, x, p, n, blocks, offsets, ws, xdot, rec, k, in
     rec[k, R_D] = d if math.isfinite(d) else 0.0  # a singular branch tangent: no slope
     df = dlam.imag * KMH / (2 * math.pi)
     rec[k, R_DF] = df if math.isfinite(df) else 0.0
-    if not np.all(np.isfinite(xdot)):
-        xdot[:] = 0.0
+    for i in range(xdot.size):
+        if not math.isfinite(xdot[i]):
+            _fill(xdot, 0.0)
+            break
     return OK
 
 
@@ -541,8 +574,12 @@ def _next_step(m, d, curvature):
 def _continuation_step(h, x, predicted):
     """Shrink the step where the tangent predictor misses the equilibrium (the branch
     bends, as it does approaching a fold), grow it where the predictor is good."""
-    scale = np.max(np.abs(x))
-    miss = np.max(np.abs(x - predicted)) / scale if scale > 0 else 0.0
+    scale = 0.0
+    off = 0.0
+    for i in range(x.size):
+        scale = max(scale, abs(x[i]))
+        off = max(off, abs(x[i] - predicted[i]))
+    miss = off / scale if scale > 0 else 0.0
     if miss <= 0.0:
         return H_MAX
     return min(max(h * math.sqrt(PREDICTOR_TOL / miss), H_MIN), H_MAX)
@@ -560,8 +597,11 @@ def _bracket(residual, jacobian, beta, p, n, g, blocks, offsets, ws, rec, rec_x,
     va, ma, da = rec[ka, R_V], rec[ka, R_M], rec[ka, R_D]
     vb, mb, db = rec[kb, R_V], rec[kb, R_M], rec[kb, R_D]
     up = mb > 0
-    xa, xb = rec_x[ka].copy(), rec_x[kb].copy()
-    ta, tb = xda.copy(), xdb.copy()
+    xa, xb, ta, tb = np.empty(N), np.empty(N), np.empty(N), np.empty(N)
+    _copy(xa, rec_x[ka])
+    _copy(xb, rec_x[kb])
+    _copy(ta, xda)
+    _copy(tb, xdb)
     xt = np.empty(N)
     xdt = np.empty(N)
     best = ka if abs(ma) * abs(db) <= abs(mb) * abs(da) else kb
@@ -600,12 +640,12 @@ def _bracket(residual, jacobian, beta, p, n, g, blocks, offsets, ws, rec, rec_x,
         mr, dr = rec[k, R_M], rec[k, R_D]
         if (mr > 0) == (ma > 0):
             va, ma, da = r, mr, dr
-            xa[:] = xt
-            ta[:] = xdt
+            _copy(xa, xt)
+            _copy(ta, xdt)
         else:
             vb, mb, db = r, mr, dr
-            xb[:] = xt
-            tb[:] = xdt
+            _copy(xb, xt)
+            _copy(tb, xdt)
         if abs(mr) * abs(rec[best, R_D]) <= abs(rec[best, R_M]) * abs(dr):
             best = k
     estimate = va + (vb - va) * _hermite_root(ma, da, mb, db, vb - va)
@@ -647,10 +687,13 @@ def march(residual, jacobian, beta, P, n, g, lo, hi, first, tol, newton_tol, blo
     size = 0
     for b in range(nbk):
         size += (offsets[b + 1] - offsets[b]) ** 2
+    cache_lam = np.empty(nbk, dtype=np.complex128)
+    _fill(cache_lam, complex(np.nan, np.nan))
     ws = (np.empty(N), np.empty((N, N)), np.empty((N, N)), np.empty((N, N)),
-          np.empty(size), np.full(nbk, complex(np.nan, np.nan)))
-    p = P.copy()
-    info[:] = np.nan
+          np.empty(size), cache_lam)
+    p = np.empty(P.size)
+    _copy(p, P)
+    _fill(info, np.nan)
     info[I_RECORDS] = 0
     info[I_CROSSINGS] = 0
     info[I_EVALS] = 0
@@ -686,7 +729,8 @@ def march(residual, jacobian, beta, P, n, g, lo, hi, first, tol, newton_tol, blo
         vn = min(v + h, hi)
         for i in range(N):
             xn[i] = x[i] + xdot[i] * (vn - v) * KMH  # the tangent predictor
-        pred = xn.copy()
+        pred = np.empty(N)
+        _copy(pred, xn)
         k = int(info[I_RECORDS])
         out = _solve(residual, jacobian, beta, xn, p, vn, n, g, warm, ws[0], ws[1], rec,
                      rec_x, rec_beta, k, info)
@@ -703,7 +747,7 @@ def march(residual, jacobian, beta, P, n, g, lo, hi, first, tol, newton_tol, blo
             xt = np.empty(N)
             while v_bad - v_ok > LOSS_TOL:
                 mid = 0.5 * (v_ok + v_bad)
-                xt[:] = rec_x[k_ok]
+                _copy(xt, rec_x[k_ok])
                 k = int(info[I_RECORDS])
                 out = _solve(residual, jacobian, beta, xt, p, mid, n, g, warm, ws[0], ws[1],
                              rec, rec_x, rec_beta, k, info)
@@ -718,7 +762,7 @@ def march(residual, jacobian, beta, P, n, g, lo, hi, first, tol, newton_tol, blo
                     v_bad = mid
             info[I_LOST], info[I_LOST_REC] = v_ok, k_ok
             if v_ok > v:  # the last stretch of the branch: check it for a crossing too
-                xt[:] = rec_x[k_ok]
+                _copy(xt, rec_x[k_ok])
                 if _evaluate(residual, jacobian, xt, p, n, blocks, offsets, ws, xdn, rec,
                              k_ok, info) != OK:
                     return NONFINITE
@@ -756,12 +800,15 @@ def march(residual, jacobian, beta, P, n, g, lo, hi, first, tol, newton_tol, blo
         # from the secant against each end's tangent (a kink where modes change shows)
         c = max(abs(dn - d) / w, 2 * abs(mn - m - d * w) / w ** 2,
                 2 * abs(m - mn + dn * w) / w ** 2)
-        curv[:RATE_MEMORY - 1] = curv[1:].copy()
+        top = c
+        for i in range(RATE_MEMORY - 1):
+            curv[i] = curv[i + 1]
+            top = max(top, curv[i])
         curv[RATE_MEMORY - 1] = c
-        h = min(_next_step(mn, dn, 2.0 * curv.max()), _continuation_step(w, xn, pred))
+        h = min(_next_step(mn, dn, 2.0 * top), _continuation_step(w, xn, pred))
         v, m, d, r0 = vn, mn, dn, k
-        x[:] = xn
-        xdot[:] = xdn
+        _copy(x, xn)
+        _copy(xdot, xdn)
     return DONE
 
 
@@ -779,10 +826,12 @@ def margins(residual, jacobian, P, n, g, speeds, blocks, offsets, out):
     for b in range(nbk):
         size += (offsets[b + 1] - offsets[b]) ** 2
     cache_vals = np.empty(size)
-    cache_lam = np.full(nbk, complex(np.nan, np.nan))
+    cache_lam = np.empty(nbk, dtype=np.complex128)
+    _fill(cache_lam, complex(np.nan, np.nan))
     J = np.empty((N, N))
     f = np.empty(N)
-    p = P.copy()
+    p = np.empty(P.size)
+    _copy(p, P)
     x = np.zeros(N)
     for i in range(speeds.size):
         p[-1] = speeds[i] * KMH
@@ -799,7 +848,8 @@ def margins(residual, jacobian, P, n, g, speeds, blocks, offsets, out):
             wi = np.empty(nb)
             if not _block_eigvals(J, idx, wr, wi):
                 return i
-            best = max(best, wr.max())
+            for j in range(nb):
+                best = max(best, wr[j])
         out[i] = best
     return speeds.size
 
