@@ -414,20 +414,28 @@ def _analyse(residual, jacobian, x, p, n, blocks, offsets, cache_vals, cache_lam
     return OK, best, d
 
 
-@_on_first_call(types.Tuple((types.int64, types.complex128, types.complex128))(
-    RESIDUAL, JACOBIAN, F8V, F8V, types.int64, types.int64[::1], types.int64[::1], F8V))
-def rightmost(residual, jacobian, x, p, n, blocks, offsets, xdot):
-    """The rightmost eigenvalue at the equilibrium ``x`` (upper half plane) and its
-    derivative in speed along the branch (per m/s); ``xdot`` gets ``dx/dV``."""
-    N = x.size
+@njit(cache=True)
+def _workspace(N, offsets):
+    """Scratch arrays of an eigen-analysis: f, J, the Jacobians either side in speed,
+    the blocks' cached values and their cached rightmost eigenvalues (none yet)."""
     nbk = offsets.size - 1
     size = 0
     for b in range(nbk):
         size += (offsets[b + 1] - offsets[b]) ** 2
     cache_lam = np.empty(nbk, dtype=np.complex128)
     _fill(cache_lam, complex(np.nan, np.nan))
-    return _analyse(residual, jacobian, x, p, n, blocks, offsets, np.empty(size), cache_lam,
-                    np.empty((N, N)), xdot, np.empty(N), np.empty((N, N)), np.empty((N, N)))
+    return (np.empty(N), np.empty((N, N)), np.empty((N, N)), np.empty((N, N)),
+            np.empty(size), cache_lam)
+
+
+@_on_first_call(types.Tuple((types.int64, types.complex128, types.complex128))(
+    RESIDUAL, JACOBIAN, F8V, F8V, types.int64, types.int64[::1], types.int64[::1], F8V))
+def rightmost(residual, jacobian, x, p, n, blocks, offsets, xdot):
+    """The rightmost eigenvalue at the equilibrium ``x`` (upper half plane) and its
+    derivative in speed along the branch (per m/s); ``xdot`` gets ``dx/dV``."""
+    ws = _workspace(x.size, offsets)
+    return _analyse(residual, jacobian, x, p, n, blocks, offsets, ws[4], ws[5], ws[1], xdot,
+                    ws[0], ws[2], ws[3])
 
 
 # --- the march -------------------------------------------------------------------------------
@@ -683,14 +691,7 @@ def march(residual, jacobian, beta, P, n, g, lo, hi, first, tol, newton_tol, blo
         ``NONFINITE`` (a kernel overflowed) or ``TOO_LONG`` (out of records).
     """
     N = rec_x.shape[1]
-    nbk = offsets.size - 1
-    size = 0
-    for b in range(nbk):
-        size += (offsets[b + 1] - offsets[b]) ** 2
-    cache_lam = np.empty(nbk, dtype=np.complex128)
-    _fill(cache_lam, complex(np.nan, np.nan))
-    ws = (np.empty(N), np.empty((N, N)), np.empty((N, N)), np.empty((N, N)),
-          np.empty(size), cache_lam)
+    ws = _workspace(N, offsets)
     p = np.empty(P.size)
     _copy(p, P)
     _fill(info, np.nan)
