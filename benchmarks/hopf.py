@@ -32,10 +32,11 @@ def _extras(rep, repeats: int) -> None:
     result, tr = traced_search(20, "nonlinear", P)
     pt = result.onset.point
     v = pt.speed_kmh
-    a = max(s for s in tr.speeds_solved() if s < v - 0.5)
+    a, eq_a, m_a, f_a = max((r for r in tr.records if r[0] < v - 0.5 and r[2] == r[2]),
+                            key=lambda r: r[0])  # the march's last analysed record below
     F = hopf.Forms(tr.ws.k, P.vector(a * KMH))
-    x0 = tr.equilibrium_at(a).x
-    lam = complex(tr.margins[a], 2 * np.pi * tr.frequencies[a])
+    x0 = eq_a.x
+    lam = complex(m_a, 2 * np.pi * f_a)
     top = max(tr.speeds_solved())
     Ff, xf = hopf.Forms(tr.ws.k, P.vector(top * KMH)), tr.equilibrium_at(top).x
     n = 20 * repeats

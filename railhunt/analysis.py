@@ -72,6 +72,12 @@ class Workspace:
     g_index: int = field(init=False)
     delta_index: int = field(init=False)
     block_cache: dict = field(init=False)  # block -> (its bytes, rightmost eigenvalue)
+    #: the blocks' state indices end to end, and where each starts (compiled code)
+    block_index: np.ndarray = field(init=False)
+    block_offsets: np.ndarray = field(init=False)
+    #: compiled code's flange layout: empty for tread contact, else the index of delta
+    #: in p followed by the wheelsets' lateral coordinates (the kink step's surfaces)
+    flange: np.ndarray = field(init=False)
 
     def __post_init__(self):
         n = self.k.n_states
@@ -83,6 +89,10 @@ class Workspace:
         self.g_index = self.k.param_names.index("g")
         self.delta_index = self.k.param_names.index("delta")
         self.block_cache = {}
+        self.block_index = np.ascontiguousarray(np.concatenate(self.k.blocks), dtype=np.int64)
+        self.block_offsets = np.cumsum([0] + [len(b) for b in self.k.blocks], dtype=np.int64)
+        self.flange = np.array([self.delta_index, *self.lateral] if self.k.contact == "flange"
+                               else [], dtype=np.int64)
 
 
 @dataclass(frozen=True)

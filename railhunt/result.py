@@ -158,6 +158,9 @@ class CriticalResult:
     equilibrium_lost_beta: float | None = None
     equilibrium_lost_flange_gap: float | None = None
     evaluations: int = 0
+    #: only the first crossing to instability was sought (``--first``): the intervals
+    #: stop at the critical speed, and nothing above it was analysed
+    first_only: bool = False
 
     def set_intervals(self, intervals: list[Interval]) -> None:
         """The intervals, and the critical speed's fields from the first."""
@@ -240,6 +243,8 @@ class CriticalResult:
         for iv in self.intervals:
             if iv.end_kmh is not None:
                 end = f"{iv.end_kmh:.2f} km/h"
+            elif self.first_only:
+                end = "an end not sought"
             elif self.equilibrium_lost_kmh is not None:
                 end = "the loss of equilibrium"
             else:
@@ -250,6 +255,9 @@ class CriticalResult:
             for what, c in (("onset", iv.onset), ("end", iv.end)):
                 if c is not None:
                     lines.append(f"    {what}: {crossing_text(c)}")
+        if self.first_only and self.vcr_kmh is not None:
+            lines.append(f"  only the first crossing to instability was sought (--first): "
+                         f"nothing above {self.vcr_kmh:.2f} km/h was analysed")
         if self.equilibrium_lost_kmh is not None:
             cause = ""
             if self.loss_cause == "saturated creep":
@@ -290,5 +298,6 @@ class CriticalResult:
             "speed_range_kmh": list(self.speed_range),
             "params": self.params.as_dict(), "assumed": self.params.assumed(),
             "evaluations": self.evaluations,
+            "first_only": self.first_only,
         }
 

@@ -61,20 +61,13 @@ def test_compiled_and_python_runs_are_one_algorithm(point):
 
 
 def test_two_modes_crossing_in_one_bracket():
-    """fig8, 14-DOF linear, Csx = 1995.26: two bogie modes cross within one bracket of
-    the march; Newton's method from the bracket converges to the later one. The check
-    that every other eigenvalue is left of the axis sends it to Brent's method, which
-    gives the margin's crossing (the plain search's)."""
+    """fig8, 14-DOF linear, Csx = 1995.26: two bogie modes cross within a few km/h; the
+    Hopf point refined from the march's record nearest the crossing is the margin's
+    (the plain search's, Brent's method on the margin), not the other mode's 256.03."""
     params = {"Csx": 1995.26}
     plain = critical_speed(14, "linear", params, hopf_points=False).vcr_kmh
     assert critical_speed(14, "linear", params).vcr_kmh == pytest.approx(plain, abs=0.01)
-    saved = hopf.next_eigenvalue
-    try:  # without the check the other crossing is taken: the case discriminates
-        hopf.next_eigenvalue = lambda pt: -1.0
-        unchecked = critical_speed(14, "linear", params).vcr_kmh
-    finally:
-        hopf.next_eigenvalue = saved
-    assert abs(unchecked - plain) > 0.1
+    assert plain == pytest.approx(255.82, abs=0.01)
 
 
 @pytest.mark.parametrize("flag", ["flange", "saturated"])
