@@ -65,6 +65,7 @@ class _Tracer:
         self.throughout: set[str] | None = None  # flags of every equilibrium solved
         self.evaluations = 0
         self.records: list[tuple[float, Equilibrium, float, float]] = []
+        self.slopes: dict[float, float] = {}  # the march's exact d(margin)/dV
         #: (speed, state) of the fold where the branch ends, where it was located exactly
         self.fold: tuple[float, np.ndarray] | None = None
 
@@ -119,6 +120,7 @@ class _Tracer:
             if m == m and v not in self.margins:  # analysed (not NaN)
                 self.margins[v] = m
         self.records = run.records
+        self.slopes = run.slopes
         self.evaluations += run.evaluations
 
     def solve(self, v: float, x0=None) -> Equilibrium:
@@ -344,6 +346,8 @@ class _MarchRun:
     crossings: list[tuple[float, float, bool, int, float]]
     lost: tuple[float, Equilibrium] | None
     evaluations: int
+    #: d(margin)/dV (1/s per km/h) at each analysed speed, exact (the march's)
+    slopes: dict[float, float]
 
 
 def _march(ws: Workspace, params: Parameters, lo: float, hi: float, first: bool,
@@ -369,8 +373,11 @@ def _march(ws: Workspace, params: Parameters, lo: float, hi: float, first: bool,
     if status == march.TOO_LONG:  # a guard against a silent hang
         raise RuntimeError(f"the speed march did not finish at {lo}..{hi} km/h")
     records = []
+    slopes = {}
     for i in range(int(info[march.I_RECORDS])):
         v, m, f, res, it = rec[i, :5]
+        if m == m:
+            slopes[float(v)] = float(rec[i, march.R_D])
         x = rec_x[i].copy()
         beta = rec_beta[i].copy()
         flags, y_max = _flags(ws, x, P, beta)
@@ -381,7 +388,7 @@ def _march(ws: Workspace, params: Parameters, lo: float, hi: float, first: bool,
     lost = None
     if status == march.LOST:
         lost = (float(info[march.I_LOST]), records[int(info[march.I_LOST_REC])][1])
-    return _MarchRun(records, crossings, lost, int(info[march.I_EVALS]))
+    return _MarchRun(records, crossings, lost, int(info[march.I_EVALS]), slopes)
 
 
 _REASONS = {march.NO_DESCENT: "the line search found no descent",

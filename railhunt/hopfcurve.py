@@ -169,6 +169,7 @@ def _probes(tr, result: CriticalResult) -> list[_Probe]:
     ends = sorted({lo, result.top_kmh}
                   | {iv.start_kmh for iv in result.intervals}
                   | {iv.end_kmh for iv in result.intervals if iv.end_kmh is not None})
+    _sample_dips(tr, ends)
     speeds = sorted(v for v in tr.margins if tr.equilibrium_at(v) is not None)
     picked = {lo} if lo in tr.margins else set()
     if result.equilibrium_lost_kmh is None and speeds and speeds[-1] == result.speed_range[1]:
@@ -185,6 +186,37 @@ def _probes(tr, result: CriticalResult) -> list[_Probe]:
     ends_of_range = {lo, result.speed_range[1]}
     return [_Probe(v, tr.equilibrium_at(v).x, tr.margins[v], v not in ends_of_range)
             for v in sorted(picked)]
+
+
+#: interior points where a march step's Hermite cubic of the margin is examined
+DIP_SAMPLES = 16
+
+
+def _sample_dips(tr, ends) -> None:
+    """Analyse the speed where the margin's Hermite cubic (its values and the march's
+    exact derivatives at both ends of a step) comes closest to zero inside a step,
+    where that is closer than both ends: the compiled march takes long steps where the
+    margin is far from zero, so an extremum of the margin (a probe) can lie between
+    the speeds it analysed (fig9, 6-DOF at Ksx = 3.9e5: a real eigenvalue that turns
+    into the fold of the next grid point peaks near 472 km/h, between two steps)."""
+    from railhunt.march import _hermite
+    slopes = getattr(tr, "slopes", {})
+    speeds = sorted(v for v in tr.margins if v in slopes)
+    t = np.linspace(0.0, 1.0, DIP_SAMPLES + 2)[1:-1]
+    for a, b in zip(speeds, speeds[1:]):
+        if any(a < e < b for e in ends) or b - a <= 2 * XTOL:
+            continue  # a crossing inside (followed itself), or no room
+        ma, mb = tr.margins[a], tr.margins[b]
+        if (ma > 0) != (mb > 0):
+            continue
+        w = b - a
+        cubic = np.array([_hermite(s, ma, slopes[a], mb, slopes[b], w) for s in t])
+        i = int(np.argmin(np.abs(cubic)))
+        if abs(cubic[i]) < min(abs(ma), abs(mb)) and 0 < i < len(t) - 1:
+            try:
+                tr.margin_at(a + t[i] * w)
+            except EquilibriumError:
+                pass  # no equilibrium there: the probes keep what they have
 
 
 # --- one step of the continuation ------------------------------------------------------
