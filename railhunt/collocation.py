@@ -368,6 +368,15 @@ class Collocation:
         t = lu.solve(rhs)
         return t / self.norm(t)
 
+    def guess(self, x0: np.ndarray, q: np.ndarray, rho: float, T: float, V: float
+              ) -> np.ndarray:
+        """``z`` of the orbit the linearisation predicts near a Hopf point."""
+        return np.concatenate([harmonic_guess(x0, q, rho, self.mesh).ravel(), [T, V]])
+
+    def grow(self, orbit: Orbit) -> np.ndarray:
+        """A direction in ``z`` that grows the orbit: its oscillating part."""
+        return np.concatenate([(orbit.U - orbit.U.mean(axis=0)).ravel(), [0.0, 0.0]])
+
     # --- Floquet multipliers -----------------------------------------------------------
 
     def monodromy(self) -> np.ndarray:

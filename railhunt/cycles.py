@@ -32,7 +32,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from railhunt.collocation import Collocation, CollocationError, Mesh, Orbit, harmonic_guess
+from railhunt.collocation import Collocation, CollocationError, Mesh, Orbit
 
 #: continuation steps, in the weighted norm (states by their scale, speed by its own)
 DS_START = 0.05
@@ -45,6 +45,9 @@ UNSTABLE_TOL = 1e-6
 #: inaccurate to decide its stability (the mesh does not resolve a kink on the orbit)
 RELIABLE = 1e-3
 FOLD_ITER = 12
+
+#: the correctors
+COLLOCATION, SHOOTING = "collocation", "shooting"
 
 FOLD = "fold"
 #: the note of a fold at a corner of the branch (not located by the secant method)
@@ -91,6 +94,11 @@ class Options:
         max_size: stop where the largest scaled amplitude exceeds this.
         max_period: stop where the period exceeds this many times the start's.
         mesh: the collocation mesh.
+        corrector: ``collocation`` (:mod:`railhunt.collocation`) or ``shooting``
+            (:mod:`railhunt.shooting`: exact through kinks on ``surfaces``).
+        surfaces: the switching surfaces ``(index, level)`` of the right-hand side,
+            where the shooting flow lands its steps.
+        rtol: the shooting flow's integration tolerance.
     """
 
     speed_range: tuple[float, float]
@@ -106,6 +114,9 @@ class Options:
     mesh: Mesh = field(default_factory=Mesh.uniform)
     max_points: int = MAX_POINTS
     ds_max: float = DS_MAX
+    corrector: str = COLLOCATION
+    surfaces: tuple = ()
+    rtol: float = 1e-9
 
 
 @dataclass(frozen=True)
@@ -227,7 +238,14 @@ class _Follower:
     def __init__(self, k, p: np.ndarray, start: HopfStart, opt: Options):
         self.k, self.p, self.start, self.opt = k, np.array(p, dtype=float), start, opt
         self.T0 = 2 * math.pi / start.omega
-        self.col = Collocation(k, opt.mesh, opt.state_scale, self.T0, opt.speed_scale)
+        if opt.corrector == SHOOTING:
+            from railhunt.shooting import Shooting
+            self.col = Shooting(k, opt.state_scale, self.T0, opt.speed_scale, opt.surfaces,
+                                opt.rtol)
+        elif opt.corrector == COLLOCATION:
+            self.col = Collocation(k, opt.mesh, opt.state_scale, self.T0, opt.speed_scale)
+        else:
+            raise ValueError(f"unknown corrector {opt.corrector!r}")
         self.branch = Branch(start)
 
     # --- one orbit -----------------------------------------------------------------
@@ -274,8 +292,7 @@ class _Follower:
             p = self.p.copy()
             p[-1] = V
             x0 = _equilibrium(self.k, p, st.x)
-            U = harmonic_guess(x0, st.q, rho, opt.mesh)
-            z0 = np.concatenate([U.ravel(), [self.T0, V]])
+            z0 = self.col.guess(x0, st.q, rho, self.T0, V)
 
             try:
                 z, it, _ = self.col.solve(z0, self.p, z0, _fixed_speed(V))
@@ -388,10 +405,9 @@ class _Follower:
         refused (that is the way back along the branch). Returns (z, iterations,
         tangent) or None."""
         col = self.col
-        U = pt.orbit.U
         back = np.zeros(len(z))
         back[-1] = -math.copysign(1.0, t[-1])
-        grow = np.concatenate([(U - U.mean(axis=0)).ravel(), [0.0, 0.0]])
+        grow = col.grow(pt.orbit)
         size = self.size(pt.orbit)
         gd = grow / col.norm(grow)
         # first at a fixed speed a little back, from the orbit grown a little: where
