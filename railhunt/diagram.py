@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from railhunt import cycles, kernels
+from railhunt import cycles, kernels, timedomain
 from railhunt.analysis import EquilibriumError, Workspace, stability
 from railhunt.collocation import DEGREE, INTERVALS, Mesh
 from railhunt.hopf import SUBCRITICAL, SUPERCRITICAL, Crossing
@@ -294,7 +294,9 @@ def options(k: kernels.Kernels, params: Parameters, speed_range, omega: float,
         limit_reason=f"a wheelset leaves the flange clearance (|y| > delta = {1e3 * delta:g} mm): "
                      "tread contact no longer holds there, so the branch stops (flange "
                      "contact is needed to follow it)",
-        max_size=FLANGE_SIZE, mesh=mesh)
+        max_size=FLANGE_SIZE, mesh=mesh,
+        corrector=cycles.SHOOTING if flange else cycles.COLLOCATION,
+        surfaces=tuple(timedomain.flange_surfaces(ws, params.vector(0.0))) if flange else ())
 
 
 def diagram(k: kernels.Kernels, params: Parameters, speed_range: tuple[float, float],
