@@ -10,7 +10,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from railhunt import cli, diagram, journal
+from railhunt import cli, diagram, journal, rampcheck
 from railhunt.collocation import DEGREE, INTERVALS, Mesh
 from railhunt.params import ParameterError
 
@@ -36,6 +36,19 @@ def _parser():
                     help=f"collocation mesh intervals (default {INTERVALS}, at least 2)")
     ap.add_argument("--degree", type=int, default=DEGREE, metavar="M",
                     help=f"collocation points per interval (default {DEGREE}, 1 to 7)")
+    ap.add_argument("--check-ramp", action="store_true",
+                    help="cross-check the fold by the ramp method: start on the stable cycle "
+                         "above the fold, lower the speed, report where the oscillation "
+                         "leaves the flange (drawn in the plot, in the JSON's 'ramp')")
+    ap.add_argument("--ramp-rate", type=float, default=rampcheck.DEFAULT_RATE,
+                    metavar="KMH_PER_S", help="the ramp lowers the speed at this rate "
+                    f"(km/h per s, positive; default {rampcheck.DEFAULT_RATE:g})")
+    ap.add_argument("--ramp-from", type=float, default=None, metavar="KMH",
+                    help="the ramp's start speed (default: the lowest stable cycle at least "
+                         f"{100 * rampcheck.START_MARGIN:g} %% above the fold)")
+    ap.add_argument("--ramp-to", type=float, default=None, metavar="KMH",
+                    help="the ramp's end speed (default: "
+                         f"{100 * rampcheck.END_BELOW:g} %% below the fold)")
     return ap
 
 
@@ -51,6 +64,8 @@ def _run(args) -> int:
     params = cli.parameters(args)
     speed_range = cli.speed_range(args.speed_range)
     mesh = _mesh(args)
+    if args.check_ramp:
+        rampcheck.check_rate(args.ramp_rate, args.ramp_from, args.ramp_to)
     paths = [args.out / name for name in (EQUILIBRIA, CYCLES, JSON_NAME)]
     if args.plot:
         paths.append(args.out / PLOT)
@@ -63,6 +78,8 @@ def _run(args) -> int:
         with cli.folder_lock(args.out), cli.interruptible():
             d = diagram.compute(args.dof, args.creep, params, speed_range, args.equations,
                                 mesh, args.contact)
+            if args.check_ramp:
+                d.ramp = rampcheck.run(d, args.ramp_rate, args.ramp_from, args.ramp_to)
             doc = d.as_dict()
             doc["files"] = [str(p) for p in paths]
             text = cli.json_text(doc, indent=1) + "\n"

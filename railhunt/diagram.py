@@ -235,6 +235,9 @@ class Diagram:
                 lines.append(f"  {word} on branch {s['branch']}: "
                              f"{s['speed_kmh']:.4f} km/h, amplitude {1e3 * s['amplitude_m']:.3f} mm")
         lines.append(f"  equilibrium branch: {self.equilibrium_end}")
+        if self.ramp is not None:
+            from railhunt import rampcheck
+            lines.append(rampcheck.summary(self.ramp))
         return "\n".join(lines)
 
 

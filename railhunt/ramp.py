@@ -20,6 +20,13 @@ Definitions (every number below is an argument with this default):
   ``log A`` (the decay is exponential there), and the **die-out speed** is the speed
   at that time. It lags the fold of the cycles' branch by the time the decay from the
   cycle's amplitude to the threshold takes; a slower ramp shortens the lag in speed.
+- **Left the flange** (with flange contact, where the hunting cycle is flange-limited):
+  the speed of the last landing of a wheelset on a flange surface ``|y_wij| = delta``
+  on the ramp before it died out: the speed below which the motion is no longer on
+  the flange-limited cycle. Where the unstable and the flange-limited cycles meet at
+  the fold as the branch first touches the flange (a stiff flange turns the branch
+  there), this is where the ramp leaves the fold's neighbourhood; it lags the fold
+  only by the slow passage past it, not by the decay to a threshold.
 """
 
 from __future__ import annotations
@@ -76,6 +83,8 @@ class RampResult:
     y_lead: np.ndarray = field(default_factory=lambda: np.zeros(0))
     message: str = ""
     evaluations: int = 0
+    contact_loss_kmh: float | None = None
+    contacts: int = 0
 
     def as_dict(self) -> dict:
         return {"status": self.status, "die_out_kmh": self.die_out_kmh,
@@ -83,6 +92,7 @@ class RampResult:
                 "start_kmh": self.start_kmh, "rate_kmh_per_s": self.rate_kmh_s,
                 "settled": self.settled, "settle_s": self.settle_s,
                 "settled_amplitude_m": self.settled_amplitude_m, "message": self.message,
+                "left_flange_kmh": self.contact_loss_kmh, "flange_contacts": self.contacts,
                 "windows": {"t_s": self.window_t.tolist(), "speed_kmh": self.window_kmh.tolist(),
                             "amplitude_m": self.amplitude_m.tolist()}}
 
@@ -124,8 +134,8 @@ def die_out_speed(k: Kernels, params: Parameters, start_kmh: float, end_kmh: flo
                   fraction: float = DEFAULT_FRACTION, window: float = DEFAULT_WINDOW,
                   dt: float = DEFAULT_DT, rtol: float = timedomain.DEFAULT_RTOL,
                   atol: float = timedomain.DEFAULT_ATOL, settle_chunk: float = SETTLE_CHUNK,
-                  settle_rtol: float = SETTLE_RTOL, settle_max: float = SETTLE_MAX
-                  ) -> RampResult:
+                  settle_rtol: float = SETTLE_RTOL, settle_max: float = SETTLE_MAX,
+                  x0: np.ndarray | None = None) -> RampResult:
     """Start on the hunting cycle at ``start_kmh`` and lower the speed at ``rate_kmh_s``
     towards ``end_kmh``: the speed where the oscillation dies out (module docstring).
 
@@ -136,7 +146,9 @@ def die_out_speed(k: Kernels, params: Parameters, start_kmh: float, end_kmh: flo
         end_kmh: the lowest speed of the ramp.
         rate_kmh_s: the ramp's rate, negative (km/h per s).
         disturb: the disturbance that starts hunting (default: ``y_w11`` moved by half
-            the flange clearance).
+            the flange clearance, or none where ``x0`` is given).
+        x0: the state to start from (for example on a stable cycle) instead of the
+            equilibrium plus the disturbance.
 
     Raises:
         ParameterError: a ramp that does not decrease, or a bad fraction, window or dt.
@@ -157,8 +169,9 @@ def die_out_speed(k: Kernels, params: Parameters, start_kmh: float, end_kmh: flo
     delta = float(params.vector(0.0)[ws.delta_index])
     threshold = fraction * delta
     if disturb is None:
-        disturb = {k.state_names[lead]: 0.5 * delta}
-    sim = timedomain.simulate(k, params, start_kmh, settle_chunk, disturb, 0.0, dt, rtol, atol)
+        disturb = {} if x0 is not None else {k.state_names[lead]: 0.5 * delta}
+    sim = timedomain.simulate(k, params, start_kmh, settle_chunk, disturb, 0.0, dt, rtol, atol,
+                              x0=x0)
     common = dict(threshold_m=threshold, fraction=fraction, start_kmh=start_kmh,
                   rate_kmh_s=rate_kmh_s)
     evaluations = sim.run.stats["evaluations"]
@@ -193,6 +206,7 @@ def die_out_speed(k: Kernels, params: Parameters, start_kmh: float, end_kmh: flo
     x, h, t_done, speed = run.x_end, run.h_next, 0.0, start_kmh
     total = (start_kmh - end_kmh) / -rate_kmh_s
     ts, ys = [np.zeros(1)], [np.array([x[lead]])]
+    contact_t = []  # times of the landings on a flange surface on the ramp
     status, message, t_die = "did not die out", "", None
     while t_done < total * (1 - 1e-12):
         piece = min(RAMP_CHUNK, total - t_done)
@@ -200,6 +214,7 @@ def die_out_speed(k: Kernels, params: Parameters, start_kmh: float, end_kmh: flo
         evaluations += r.stats["evaluations"]
         ts.append(t_done + r.t[1:])
         ys.append(r.x[1:, lead])
+        contact_t.extend(t_done + r.events[:, 0])
         if not r.finished:
             status = "blew up"
             message = (f"on the ramp: {r.message} at {speed + rate_kmh_s * r.t_end:.4g} km/h")
@@ -216,6 +231,10 @@ def die_out_speed(k: Kernels, params: Parameters, start_kmh: float, end_kmh: flo
     t_all, y_all = np.concatenate(ts), np.concatenate(ys)
     centres, amps = window_amplitudes(t_all, y_all, window)
     die = None if t_die is None else start_kmh + rate_kmh_s * t_die
+    left = None
+    if t_die is not None:
+        before = [t for t in contact_t if t <= t_die]
+        left = start_kmh + rate_kmh_s * before[-1] if before else None
     if status == "died out":
         message = (f"the amplitude of {k.state_names[lead]} fell below {threshold * 1e3:.3g} mm "
                    f"({fraction:g} of the clearance) at {die:.4g} km/h")
@@ -225,4 +244,5 @@ def die_out_speed(k: Kernels, params: Parameters, start_kmh: float, end_kmh: flo
                       settled_amplitude_m=settled_amp, window_t=centres,
                       window_kmh=start_kmh + rate_kmh_s * centres, amplitude_m=amps,
                       t=t_all, speed_kmh=start_kmh + rate_kmh_s * t_all, y_lead=y_all,
-                      message=message, evaluations=evaluations, **common)
+                      message=message, evaluations=evaluations, contact_loss_kmh=left,
+                      contacts=len(contact_t), **common)
