@@ -48,8 +48,11 @@ from railhunt.integrate import (_A, _B, _C, _error_norm, _first_crossing, _initi
 
 #: integration tolerance of the shooting flow (relative; atol = RTOL * state scale)
 RTOL = 1e-9
-MAX_ITER = 12
+MAX_ITER = 8
 BACKTRACK = 4
+#: a Newton step longer than this times the one before means no convergence: stop
+#: (the continuation then halves its step: a failed solve costs few integrations)
+DIVERGING = 1.0
 #: relative speed step of the central difference for df/dV
 SPEED_STEP = 1e-6
 #: the mesh the solved orbit is sampled on (nodes = intervals * degree)
@@ -350,6 +353,7 @@ class Shooting:
             raise
         if not math.isfinite(size):
             raise ShootingError("the model is not finite on the orbit")
+        previous = math.inf
         for it in range(1, max_iter + 1):
             try:
                 lu = sla.lu_factor(A, check_finite=True)
@@ -358,10 +362,15 @@ class Shooting:
                 raise ShootingError(f"the shooting system is singular ({exc})") from None
             if not np.all(np.isfinite(dz)):
                 raise ShootingError("the Newton step is not finite")
-            if self.norm(dz) <= self.step_tol * max(1.0, self.norm(z)):
-                z = z + dz
-                self._system(z, p, phase, phase_value, closing)  # Phi at the solution
-                return z, it, lu
+            step = self.norm(dz)
+            if step <= self.step_tol * max(1.0, self.norm(z)):
+                # Phi is kept from the last iterate: within the step (below the
+                # integration error) of the solution's, and one integration less
+                return z + dz, it, lu
+            if step > DIVERGING * previous:
+                raise ShootingError(f"Newton's method diverges (step {step:.3g} after "
+                                    f"{previous:.3g})")
+            previous = step
             lam = 1.0
             for _ in range(BACKTRACK + 1):
                 trial = z + lam * dz
