@@ -364,9 +364,9 @@ class Shooting:
                 raise ShootingError("the Newton step is not finite")
             step = self.norm(dz)
             if step <= self.step_tol * max(1.0, self.norm(z)):
-                # Phi is kept from the last iterate: within the step (below the
-                # integration error) of the solution's, and one integration less
-                return z + dz, it, lu
+                z = z + dz
+                self._system(z, p, phase, phase_value, closing)  # Phi at the solution
+                return z, it, lu
             if step > DIVERGING * previous:
                 raise ShootingError(f"Newton's method diverges (step {step:.3g} after "
                                     f"{previous:.3g})")
