@@ -50,8 +50,9 @@ from railhunt.integrate import (_A, _B, _C, _error_norm, _first_crossing, _initi
 RTOL = 1e-9
 MAX_ITER = 8
 BACKTRACK = 4
-#: a Newton step longer than this times the one before means no convergence: stop
-#: (the continuation then halves its step: a failed solve costs few integrations)
+#: from the third iteration, a Newton step longer than this times the one before means
+#: no convergence: stop (the continuation then halves its step: a failed solve costs
+#: few integrations)
 DIVERGING = 1.0
 #: relative speed step of the central difference for df/dV
 SPEED_STEP = 1e-6
@@ -367,7 +368,7 @@ class Shooting:
                 z = z + dz
                 self._system(z, p, phase, phase_value, closing)  # Phi at the solution
                 return z, it, lu
-            if step > DIVERGING * previous:
+            if it > 2 and step > DIVERGING * previous:
                 raise ShootingError(f"Newton's method diverges (step {step:.3g} after "
                                     f"{previous:.3g})")
             previous = step

@@ -87,6 +87,9 @@ def test_command_writes_the_diagram(tmp_path, capsys):
     (["--set", "Kpx=-1"], "Kpx"),
     (["--dof", "7"], "--dof"),
     (["--out", ""], "--out"),
+    (["--check-ramp", "--ramp-rate", "0"], "--ramp-rate must be a positive"),
+    (["--check-ramp", "--ramp-rate", "-1"], "--ramp-rate must be a positive"),
+    (["--check-ramp", "--ramp-from", "350", "--ramp-to", "360"], "does not decrease"),
 ])
 def test_bad_input_writes_nothing(extra, message, tmp_path, capsys):
     out = tmp_path / "never"
