@@ -2,7 +2,8 @@
 its nonlinear critical speed, beside the eigenvalue Vcr.
 
 The numerical work is :mod:`railhunt.diagram` (and :mod:`railhunt.cycles`,
-:mod:`railhunt.collocation` below it); this module parses, writes and prints.
+:mod:`railhunt.collocation`, :mod:`railhunt.shooting` below it) and
+:mod:`railhunt.rampcheck` for ``--check-ramp``; this module parses, writes and prints.
 """
 
 from __future__ import annotations
@@ -23,8 +24,9 @@ def _parser():
     ap = cli.ArgumentParser(
         prog="python -m railhunt.bifurcation",
         description="The bifurcation diagram: the equilibrium branch and every limit-cycle "
-                    "branch born at a Hopf point of the speed range (orthogonal collocation, "
-                    "pseudo-arclength continuation, Floquet multipliers), its folds, and the "
+                    "branch born at a Hopf point of the speed range (orthogonal collocation "
+                    "with tread contact, shooting with flange contact; pseudo-arclength "
+                    "continuation, Floquet multipliers), its folds, and the "
                     "nonlinear critical speed beside the eigenvalue Vcr. Writes "
                     f"DIR/{EQUILIBRIA}, DIR/{CYCLES}, DIR/{JSON_NAME} (and DIR/{PLOT}).")
     cli.add_model_args(ap, multiple=False)

@@ -1,7 +1,10 @@
 """Limit-cycle branches: from a Hopf point, by pseudo-arclength continuation in the
 last kernel parameter (the speed), with stability, folds and period doublings.
 
-The orbits are solved by collocation (:mod:`railhunt.collocation`). A branch:
+The orbits are solved by one of two correctors with the same interface: collocation
+(:mod:`railhunt.collocation`, for smooth right-hand sides) or shooting
+(:mod:`railhunt.shooting`, exact through kinks on switching surfaces such as the
+flange's), chosen by ``Options.corrector``; everything below is shared. A branch:
 
 1. starts at a Hopf point ``(x0, V0, omega, q, l1)`` on the side and with the size
    the normal form predicts: with ``sigma' = d Re(lambda)/dV`` at the crossing, the

@@ -11,7 +11,9 @@ critical speed.
   earlier branch already ended on it. With tread contact a branch stops where a
   wheelset leaves the flange clearance (``|y_wij(t)| > delta`` somewhere on the
   orbit): the tread-contact model no longer holds there. With kernels whose
-  ``contact`` is ``flange`` it goes on to ``max_size`` times the clearance.
+  ``contact`` is ``flange`` it goes on to ``max_size`` times the clearance, the
+  orbits solved by shooting with the flow's steps landing on the flange surfaces
+  (:mod:`railhunt.shooting`; collocation loses its accuracy at the kink).
 - The nonlinear critical speed (docs/model.md): the lowest speed with a stable cycle
   on any branch; where no stable cycle is reached, None and why.
 
