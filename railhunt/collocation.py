@@ -335,16 +335,9 @@ class Collocation:
                 z = z + dz
                 residual_at(z)  # leave the blocks evaluated at the solution
                 return z, it, lu
-            lam = 1.0
-            for _ in range(BACKTRACK + 1):
-                trial = z + lam * dz
-                r_t, last_t, size_t = residual_at(trial)
-                if size_t < size or lam <= 0.5 ** BACKTRACK:
-                    break
-                lam /= 2
-            if not math.isfinite(size_t):
+            z, (r, last, size) = damped_step(residual_at, z, dz, size)
+            if not math.isfinite(size):
                 raise CollocationError("the model is not finite on the orbit")
-            z, r, last, size = trial, r_t, last_t, size_t
         raise CollocationError(f"Newton's method did not converge in {max_iter} iterations")
 
     def tangent_from(self, lu) -> np.ndarray:
@@ -402,6 +395,21 @@ class Collocation:
         i = int(np.argmin(np.abs(mu - 1.0)))
         rest = np.delete(mu, i)
         return np.concatenate([[mu[i]], rest[np.argsort(-np.abs(rest))]])
+
+
+def damped_step(evaluate, z: np.ndarray, dz: np.ndarray, size: float,
+                backtrack: int = BACKTRACK):
+    """The Newton step ``dz`` from ``z``, halved up to ``backtrack`` times until
+    ``evaluate(trial)`` (a tuple whose last item is the residual's size) is smaller than
+    ``size``. Returns (trial, evaluate(trial))."""
+    lam = 1.0
+    for _ in range(backtrack + 1):
+        trial = z + lam * dz
+        got = evaluate(trial)
+        if got[-1] < size or lam <= 0.5 ** backtrack:
+            break
+        lam /= 2
+    return trial, got
 
 
 def harmonic_guess(x0: np.ndarray, q: np.ndarray, rho: float, mesh: Mesh) -> np.ndarray:

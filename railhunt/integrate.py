@@ -233,6 +233,33 @@ def _surface_signs(x, f, surf_index, surf_level, surf_tol, surf_sign):
             surf_sign[j] = 1.0 if g > 0.0 else -1.0
 
 
+@njit(cache=True)
+def next_step(err, h, facold, expo):
+    """The step after an accepted one: Hairer's PI controller."""
+    fac = err ** expo / facold ** _BETA
+    fac = max(1.0 / _FAC_MAX, min(1.0 / _FAC_MIN, fac / _SAFE))
+    return h / fac
+
+
+@njit(cache=True)
+def rejected_step(err, h, expo):
+    """The step that redoes a step rejected by the error test."""
+    return h / min(1.0 / _FAC_MIN, err ** expo / _SAFE)
+
+
+@njit(cache=True)
+def landing(K, x_old, h, err, h_next, h_min, h_ok, surf_index, surf_level, surf_sign,
+            surf_tol):
+    """Whether the step crossed a surface: (the surface or -1, the step shortened to
+    end on it, the largest step an error-accepted try of this step proposed)."""
+    theta, j = _first_crossing(K, x_old, h, surf_index, surf_level, surf_sign, surf_tol)
+    if j < 0:
+        return -1, h, h_ok
+    if err <= 1.0:
+        h_ok = max(h_ok, h_next)
+    return j, max(theta * h, h_min), h_ok
+
+
 @njit(types.int64(RESIDUAL, F8V, F8V, types.float64, types.float64, types.float64, F8V,
                   F8M, F8V, types.float64, types.float64, types.float64, I8V, F8V, I8V,
                   types.float64, F8M, I8V, F8V, types.int64), cache=True)
@@ -337,19 +364,16 @@ def dopri5(residual, x, p, t0, t_end, rate, samples, out, atol, rtol, h_fixed, h
         if h_fixed > 0.0:
             h_next = h_fixed
         else:
-            fac = err ** expo / facold ** _BETA
-            fac = max(1.0 / _FAC_MAX, min(1.0 / _FAC_MIN, fac / _SAFE))
-            h_next = h / fac
+            h_next = next_step(err, h, facold, expo)
         # no step across a switching surface: a step that crossed one (accepted by the
         # error test or not: a kink inflates the error) is redone to end on it
         if n_surf > 0 and landings < _MAX_LANDINGS:
-            theta, j = _first_crossing(K, x, h, surf_index, surf_level, surf_sign, surf_tol)
+            j, h_land, h_ok = landing(K, x, h, err, h_next, h_min, h_ok, surf_index,
+                                      surf_level, surf_sign, surf_tol)
             if j >= 0:
-                if err <= 1.0:
-                    h_ok = max(h_ok, h_next)
                 landings += 1
                 landed = j
-                h = max(theta * h, h_min)
+                h = h_land
                 continue
         elif n_surf > 0:
             theta, j = _first_crossing(K, x, h, surf_index, surf_level, surf_sign, surf_tol)
@@ -357,7 +381,7 @@ def dopri5(residual, x, p, t0, t_end, rate, samples, out, atol, rtol, h_fixed, h
                 counts[C_UNLANDED] += 1
         if err > 1.0:
             counts[C_REJECTED] += 1
-            h = h / min(1.0 / _FAC_MIN, err ** expo / _SAFE)
+            h = rejected_step(err, h, expo)
             continue
         if landed >= 0:
             last_step = False

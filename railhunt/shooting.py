@@ -41,10 +41,11 @@ import scipy.linalg as sla
 from numba import njit, types
 
 from railhunt import integrate
-from railhunt.collocation import CollocationError, Mesh, Orbit
+from railhunt.collocation import CollocationError, Mesh, Orbit, damped_step
 from railhunt.compiled import F8M, F8V, JACOBIAN, RESIDUAL
-from railhunt.integrate import (_A, _B, _C, _error_norm, _first_crossing, _initial_step,
-                                _surface_signs, EVENT_FRACTION, I8V)
+from railhunt.integrate import (_A, _B, _BETA, _MAX_LANDINGS, _error_norm, _initial_step,
+                                _surface_signs, EVENT_FRACTION, I8V, landing, next_step,
+                                rejected_step)
 
 #: integration tolerance of the shooting flow (relative; atol = RTOL * state scale)
 RTOL = 1e-9
@@ -59,8 +60,6 @@ SPEED_STEP = 1e-6
 #: the mesh the solved orbit is sampled on (nodes = intervals * degree)
 SAMPLE_MESH = Mesh.uniform(128, 4)
 MAX_STEPS = 2_000_000
-_MAX_LANDINGS = 8
-_SAFE, _FAC_MIN, _FAC_MAX, _BETA = 0.9, 0.2, 10.0, 0.04
 
 # work[] of the compiled flow
 W_STEPS, W_REJECTED, W_LANDINGS = 0, 1, 2
@@ -207,21 +206,18 @@ def flow(residual, jacobian, x, p, T, atol, rtol, surf_index, surf_level, Phi, w
             work[W_REJECTED] += 1
             h *= 0.2
             continue
-        fac = err ** expo / facold ** _BETA
-        fac = max(1.0 / _FAC_MAX, min(1.0 / _FAC_MIN, fac / _SAFE))
-        h_next = h / fac
+        h_next = next_step(err, h, facold, expo)
         if n_surf > 0 and landings < _MAX_LANDINGS:
-            theta, j = _first_crossing(K, x, h, surf_index, surf_level, surf_sign, surf_tol)
+            j, h_land, h_ok = landing(K, x, h, err, h_next, h_min, h_ok, surf_index,
+                                      surf_level, surf_sign, surf_tol)
             if j >= 0:
-                if err <= 1.0:
-                    h_ok = max(h_ok, h_next)
                 landings += 1
                 landed = j
-                h = max(theta * h, h_min)
+                h = h_land
                 continue
         if err > 1.0:
             work[W_REJECTED] += 1
-            h = h / min(1.0 / _FAC_MIN, err ** expo / _SAFE)
+            h = rejected_step(err, h, expo)
             continue
         if landed >= 0:
             last_step = False
@@ -347,11 +343,15 @@ class Shooting:
         last matrix); a step that does not reduce the residual is halved up to
         ``BACKTRACK`` times."""
         phase, phase_value = self._phase(ref, p)
+
+        def system(zz):
+            try:
+                return self._system(zz, p, phase, phase_value, closing)
+            except ShootingError:  # the flow failed: no smaller residual there
+                return None, None, math.inf
+
         z = np.array(z0, dtype=float)
-        try:
-            r, A, size = self._system(z, p, phase, phase_value, closing)
-        except ShootingError:
-            raise
+        r, A, size = self._system(z, p, phase, phase_value, closing)
         if not math.isfinite(size):
             raise ShootingError("the model is not finite on the orbit")
         previous = math.inf
@@ -372,19 +372,9 @@ class Shooting:
                 raise ShootingError(f"Newton's method diverges (step {step:.3g} after "
                                     f"{previous:.3g})")
             previous = step
-            lam = 1.0
-            for _ in range(BACKTRACK + 1):
-                trial = z + lam * dz
-                try:
-                    r_t, A_t, size_t = self._system(trial, p, phase, phase_value, closing)
-                except ShootingError:
-                    size_t = math.inf
-                if size_t < size or lam <= 0.5 ** BACKTRACK:
-                    break
-                lam /= 2
-            if not math.isfinite(size_t):
+            z, (r, A, size) = damped_step(system, z, dz, size, BACKTRACK)
+            if not math.isfinite(size):
                 raise ShootingError("the model is not finite on the orbit")
-            z, r, A, size = trial, r_t, A_t, size_t
         raise ShootingError(f"Newton's method did not converge in {max_iter} iterations")
 
     def tangent_from(self, lu) -> np.ndarray:

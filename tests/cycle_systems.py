@@ -99,6 +99,24 @@ class Oscillator:
         return z @ MIX.T
 
 
+def check_bautin_points(points) -> None:
+    """Every plain point of a Bautin branch: stable exactly outside r^2 = 1/2, the
+    trivial multiplier 1, the radial one exp(2 r^2 (1 - 2 r^2) 2 pi) (the rest
+    exp(-2 pi d)); at least three points on each side of the fold."""
+    inner = outer = 0
+    for pt in points:
+        if pt.special:
+            continue
+        r2 = float(np.mean(Bautin.radius(pt.orbit.U) ** 2))
+        assert pt.stable == (r2 > 0.5)
+        inner += r2 < 0.5
+        outer += r2 > 0.5
+        radial = math.exp(2 * r2 * (1 - 2 * r2) * 2 * math.pi)
+        assert abs(pt.multipliers[0] - 1) < 1e-8
+        assert np.min(np.abs(pt.multipliers - radial)) < 1e-6 * max(1.0, radial)
+    assert inner >= 3 and outer >= 3
+
+
 #: a wall on the Bautin cycles: r' = r g(r^2) - WALL_K max(r - WALL_R, 0), a kink at
 #: r = WALL_R crossed by the whole orbit at once (the flange's dead band in miniature)
 WALL_K, WALL_R = 2.0, 0.5

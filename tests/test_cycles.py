@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from cycle_systems import Bautin, Oscillator
+from cycle_systems import Bautin, Oscillator, check_bautin_points
 from railhunt import cycles
 from railhunt.collocation import Collocation, Mesh, Orbit, harmonic_guess
 
@@ -40,19 +40,7 @@ def test_bautin_fold_of_cycles(bautin):
 
 
 def test_bautin_stability_and_multipliers(bautin):
-    inner = outer = 0
-    for pt in bautin.points:
-        if pt.special:
-            continue
-        r2 = float(np.mean(Bautin.radius(pt.orbit.U) ** 2))
-        assert pt.stable == (r2 > 0.5)
-        inner += r2 < 0.5
-        outer += r2 > 0.5
-        radial = math.exp(2 * r2 * (1 - 2 * r2) * 2 * math.pi)
-        # the trivial multiplier is 1; the radial one is known; the rest exp(-2 pi d)
-        assert abs(pt.multipliers[0] - 1) < 1e-8
-        assert np.min(np.abs(pt.multipliers - radial)) < 1e-6 * max(1.0, radial)
-    assert inner >= 3 and outer >= 3
+    check_bautin_points(bautin.points)
 
 
 def test_bautin_start_follows_l1():
@@ -115,13 +103,16 @@ def test_orbit_sample_and_amplitude():
     assert orbit.amplitude(0) == pytest.approx(0.5 * np.ptp(exact[:, 0]), rel=1e-2)
 
 
-def test_branch_through_a_kink_of_the_right_hand_side():
+@pytest.mark.parametrize("corrector, curve_tol, corner_tol", [
+    (cycles.COLLOCATION, 1e-7, 1e-3), (cycles.SHOOTING, 1e-8, 1e-4)])
+def test_branch_through_a_kink_of_the_right_hand_side(corrector, curve_tol, corner_tol):
     """The whole orbit meets the wall at once: the branch has a corner there (a
     non-smooth fold), the Newton iteration converges on both sides, and every orbit
-    beyond the wall is on its exact curve."""
+    beyond the wall is on its exact curve (shooting: to its integration tolerance, the
+    trivial multiplier exact as well)."""
     from cycle_systems import WALL_K, WALL_R, BautinWall
     opt = cycles.Options((-1.0, 0.4), np.ones(BautinWall.n_states), max_size=3.0,
-                         mesh=Mesh.uniform(16, 4))
+                         mesh=Mesh.uniform(16, 4), corrector=corrector, rtol=1e-10)
     br = cycles.follow(BautinWall, np.array([0.0]), START, opt)
     assert br.stop == cycles.STOP_RANGE, br.reason
     beyond = 0
@@ -129,13 +120,15 @@ def test_branch_through_a_kink_of_the_right_hand_side():
         r = float(np.mean(Bautin.radius(pt.orbit.U)))
         if r > WALL_R + 1e-6 and not pt.special:
             beyond += 1
-            assert pt.V == pytest.approx(WALL_K * (r - WALL_R) / r - r ** 2 + r ** 4, abs=1e-7)
+            assert pt.V == pytest.approx(WALL_K * (r - WALL_R) / r - r ** 2 + r ** 4,
+                                         abs=curve_tol)
             assert pt.stable
+            assert corrector == cycles.COLLOCATION or pt.trivial_error < 1e-8
     assert beyond >= 3
     folds = br.of_kind(cycles.FOLD)
-    assert len(folds) == 1 and folds[0].V == pytest.approx(-3 / 16, abs=1e-3)
+    assert len(folds) == 1 and folds[0].V == pytest.approx(-3 / 16, abs=corner_tol)
     low = cycles.lowest_stable([br])
-    assert low.V == pytest.approx(-3 / 16, abs=1e-3)
+    assert low.V == pytest.approx(-3 / 16, abs=corner_tol)
 
 
 def test_orbit_on_another_mesh():
