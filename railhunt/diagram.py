@@ -366,6 +366,7 @@ def plot(d: Diagram, path) -> None:
             ax.plot(sp, np.where(~inside, y, np.nan), "-", color="0.7", lw=1.2,
                     label="equilibrium beyond the flange clearance (outside the model)")
     extremes = [0.0]
+    fold_labelled = False
     idx = d.k.state_names.index(LEADING)
     for bi, br in enumerate(d.branches):
         pts = [p for p in br.points if p.special in ("", cycles.FOLD)]
@@ -386,7 +387,8 @@ def plot(d: Diagram, path) -> None:
         for p in br.of_kind(cycles.FOLD):
             e = p.orbit.sample()[:, idx] * 1e3
             ax.plot([p.V / KMH] * 2, [e.max(), e.min()], "r*", ms=9,
-                    label="fold" if bi == 0 else None)
+                    label=None if fold_labelled else "fold")
+            fold_labelled = True
     for i, c in enumerate(d.hopf):
         yh = float(c.point.x[idx]) * 1e3
         ax.plot(c.speed_kmh, yh, "s", color="m", ms=6, label="Hopf point" if i == 0 else None)
