@@ -248,16 +248,17 @@ def rejected_step(err, h, expo):
 
 
 @njit(cache=True)
-def landing(K, x_old, h, err, h_next, h_min, h_ok, surf_index, surf_level, surf_sign,
-            surf_tol):
-    """Whether the step crossed a surface: (the surface or -1, the step shortened to
-    end on it, the largest step an error-accepted try of this step proposed)."""
+def landing(K, x_old, h, err, h_next, h_min, h_ok, landings, landed, surf_index,
+            surf_level, surf_sign, surf_tol):
+    """Whether the step crossed a surface and is to be redone to end on it: (redo, the
+    step, the largest step an error-accepted try of this step proposed, the tries so
+    far, the surface landed on or -1)."""
     theta, j = _first_crossing(K, x_old, h, surf_index, surf_level, surf_sign, surf_tol)
     if j < 0:
-        return -1, h, h_ok
+        return False, h, h_ok, landings, landed
     if err <= 1.0:
         h_ok = max(h_ok, h_next)
-    return j, max(theta * h, h_min), h_ok
+    return True, max(theta * h, h_min), h_ok, landings + 1, j
 
 
 @njit(types.int64(RESIDUAL, F8V, F8V, types.float64, types.float64, types.float64, F8V,
@@ -368,12 +369,10 @@ def dopri5(residual, x, p, t0, t_end, rate, samples, out, atol, rtol, h_fixed, h
         # no step across a switching surface: a step that crossed one (accepted by the
         # error test or not: a kink inflates the error) is redone to end on it
         if n_surf > 0 and landings < _MAX_LANDINGS:
-            j, h_land, h_ok = landing(K, x, h, err, h_next, h_min, h_ok, surf_index,
-                                      surf_level, surf_sign, surf_tol)
-            if j >= 0:
-                landings += 1
-                landed = j
-                h = h_land
+            redo, h, h_ok, landings, landed = landing(K, x, h, err, h_next, h_min, h_ok,
+                                                      landings, landed, surf_index,
+                                                      surf_level, surf_sign, surf_tol)
+            if redo:
                 continue
         elif n_surf > 0:
             theta, j = _first_crossing(K, x, h, surf_index, surf_level, surf_sign, surf_tol)

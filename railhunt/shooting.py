@@ -208,12 +208,10 @@ def flow(residual, jacobian, x, p, T, atol, rtol, surf_index, surf_level, Phi, w
             continue
         h_next = next_step(err, h, facold, expo)
         if n_surf > 0 and landings < _MAX_LANDINGS:
-            j, h_land, h_ok = landing(K, x, h, err, h_next, h_min, h_ok, surf_index,
-                                      surf_level, surf_sign, surf_tol)
-            if j >= 0:
-                landings += 1
-                landed = j
-                h = h_land
+            redo, h, h_ok, landings, landed = landing(K, x, h, err, h_next, h_min, h_ok,
+                                                      landings, landed, surf_index,
+                                                      surf_level, surf_sign, surf_tol)
+            if redo:
                 continue
         if err > 1.0:
             work[W_REJECTED] += 1
