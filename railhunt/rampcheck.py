@@ -85,7 +85,7 @@ def run(d, rate_kmh_s: float = DEFAULT_RATE, start_kmh: float | None = None,
     else:
         out.update(status="no stable cycle above the fold to start from", message="")
         return out
-    end = end_kmh if end_kmh is not None else max(d.speed_range[0], (1 - END_BELOW) * fold)
+    end = end_kmh if end_kmh is not None else (1 - END_BELOW) * fold
     if not end < start:
         raise ParameterError(f"the ramp must lower the speed: from {start:g} to {end:g} km/h")
     r = ramp.die_out_speed(d.k, d.params, start, end, -rate_kmh_s, x0=x0, window=window,
