@@ -2,7 +2,8 @@
 its nonlinear critical speed, beside the eigenvalue Vcr.
 
 The numerical work is :mod:`railhunt.diagram` (and :mod:`railhunt.cycles`,
-:mod:`railhunt.collocation` below it); this module parses, writes and prints.
+:mod:`railhunt.collocation`, :mod:`railhunt.shooting` below it) and
+:mod:`railhunt.rampcheck` for ``--check-ramp``; this module parses, writes and prints.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from railhunt import cli, diagram, journal
+from railhunt import cli, diagram, journal, rampcheck
 from railhunt.collocation import DEGREE, INTERVALS, Mesh
 from railhunt.params import ParameterError
 
@@ -23,8 +24,9 @@ def _parser():
     ap = cli.ArgumentParser(
         prog="python -m railhunt.bifurcation",
         description="The bifurcation diagram: the equilibrium branch and every limit-cycle "
-                    "branch born at a Hopf point of the speed range (orthogonal collocation, "
-                    "pseudo-arclength continuation, Floquet multipliers), its folds, and the "
+                    "branch born at a Hopf point of the speed range (orthogonal collocation "
+                    "with tread contact, shooting with flange contact; pseudo-arclength "
+                    "continuation, Floquet multipliers), its folds, and the "
                     "nonlinear critical speed beside the eigenvalue Vcr. Writes "
                     f"DIR/{EQUILIBRIA}, DIR/{CYCLES}, DIR/{JSON_NAME} (and DIR/{PLOT}).")
     cli.add_model_args(ap, multiple=False)
@@ -36,6 +38,19 @@ def _parser():
                     help=f"collocation mesh intervals (default {INTERVALS}, at least 2)")
     ap.add_argument("--degree", type=int, default=DEGREE, metavar="M",
                     help=f"collocation points per interval (default {DEGREE}, 1 to 7)")
+    ap.add_argument("--check-ramp", action="store_true",
+                    help="cross-check the fold by the ramp method: start on the stable cycle "
+                         "above the fold, lower the speed, report where the oscillation "
+                         "leaves the flange (drawn in the plot, in the JSON's 'ramp')")
+    ap.add_argument("--ramp-rate", type=float, default=rampcheck.DEFAULT_RATE,
+                    metavar="KMH_PER_S", help="the ramp lowers the speed at this rate "
+                    f"(km/h per s, positive; default {rampcheck.DEFAULT_RATE:g})")
+    ap.add_argument("--ramp-from", type=float, default=None, metavar="KMH",
+                    help="the ramp's start speed (default: the lowest stable cycle at least "
+                         f"{100 * rampcheck.START_MARGIN:g} %% above the fold)")
+    ap.add_argument("--ramp-to", type=float, default=None, metavar="KMH",
+                    help="the ramp's end speed (default: "
+                         f"{100 * rampcheck.END_BELOW:g} %% below the fold)")
     return ap
 
 
@@ -51,6 +66,8 @@ def _run(args) -> int:
     params = cli.parameters(args)
     speed_range = cli.speed_range(args.speed_range)
     mesh = _mesh(args)
+    if args.check_ramp:
+        rampcheck.check_rate(args.ramp_rate, args.ramp_from, args.ramp_to)
     paths = [args.out / name for name in (EQUILIBRIA, CYCLES, JSON_NAME)]
     if args.plot:
         paths.append(args.out / PLOT)
@@ -63,6 +80,8 @@ def _run(args) -> int:
         with cli.folder_lock(args.out), cli.interruptible():
             d = diagram.compute(args.dof, args.creep, params, speed_range, args.equations,
                                 mesh, args.contact)
+            if args.check_ramp:
+                d.ramp = rampcheck.run(d, args.ramp_rate, args.ramp_from, args.ramp_to)
             doc = d.as_dict()
             doc["files"] = [str(p) for p in paths]
             text = cli.json_text(doc, indent=1) + "\n"

@@ -11,7 +11,9 @@ critical speed.
   earlier branch already ended on it. With tread contact a branch stops where a
   wheelset leaves the flange clearance (``|y_wij(t)| > delta`` somewhere on the
   orbit): the tread-contact model no longer holds there. With kernels whose
-  ``contact`` is ``flange`` it goes on to ``max_size`` times the clearance.
+  ``contact`` is ``flange`` it goes on to ``max_size`` times the clearance, the
+  orbits solved by shooting with the flow's steps landing on the flange surfaces
+  (:mod:`railhunt.shooting`; collocation loses its accuracy at the kink).
 - The nonlinear critical speed (docs/model.md): the lowest speed with a stable cycle
   on any branch; where no stable cycle is reached, None and why.
 
@@ -25,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from railhunt import cycles, kernels
+from railhunt import cycles, kernels, timedomain
 from railhunt.analysis import EquilibriumError, Workspace, stability
 from railhunt.collocation import DEGREE, INTERVALS, Mesh
 from railhunt.hopf import SUBCRITICAL, SUPERCRITICAL, Crossing
@@ -235,6 +237,9 @@ class Diagram:
                 lines.append(f"  {word} on branch {s['branch']}: "
                              f"{s['speed_kmh']:.4f} km/h, amplitude {1e3 * s['amplitude_m']:.3f} mm")
         lines.append(f"  equilibrium branch: {self.equilibrium_end}")
+        if self.ramp is not None:
+            from railhunt import rampcheck
+            lines.append(rampcheck.summary(self.ramp))
         return "\n".join(lines)
 
 
@@ -294,7 +299,9 @@ def options(k: kernels.Kernels, params: Parameters, speed_range, omega: float,
         limit_reason=f"a wheelset leaves the flange clearance (|y| > delta = {1e3 * delta:g} mm): "
                      "tread contact no longer holds there, so the branch stops (flange "
                      "contact is needed to follow it)",
-        max_size=FLANGE_SIZE, mesh=mesh)
+        max_size=FLANGE_SIZE, mesh=mesh,
+        corrector=cycles.SHOOTING if flange else cycles.COLLOCATION,
+        surfaces=tuple(timedomain.flange_surfaces(ws, params.vector(0.0))) if flange else ())
 
 
 def diagram(k: kernels.Kernels, params: Parameters, speed_range: tuple[float, float],
@@ -359,6 +366,7 @@ def plot(d: Diagram, path) -> None:
             ax.plot(sp, np.where(~inside, y, np.nan), "-", color="0.7", lw=1.2,
                     label="equilibrium beyond the flange clearance (outside the model)")
     extremes = [0.0]
+    fold_labelled = False
     idx = d.k.state_names.index(LEADING)
     for bi, br in enumerate(d.branches):
         pts = [p for p in br.points if p.special in ("", cycles.FOLD)]
@@ -379,7 +387,8 @@ def plot(d: Diagram, path) -> None:
         for p in br.of_kind(cycles.FOLD):
             e = p.orbit.sample()[:, idx] * 1e3
             ax.plot([p.V / KMH] * 2, [e.max(), e.min()], "r*", ms=9,
-                    label="fold" if bi == 0 else None)
+                    label=None if fold_labelled else "fold")
+            fold_labelled = True
     for i, c in enumerate(d.hopf):
         yh = float(c.point.x[idx]) * 1e3
         ax.plot(c.speed_kmh, yh, "s", color="m", ms=6, label="Hopf point" if i == 0 else None)
