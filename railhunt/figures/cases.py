@@ -88,7 +88,9 @@ FIGURES: dict[str, Figure] = {f.name: f for f in (
 )}
 FIG4_DOFS = (6, 14, 20)
 FIG4_TITLE = "Max real part of the eigenvalues against speed"
-ALL = ("fig4",) + tuple(FIGURES)
+#: the report's page for the nonlinear critical speed (railhunt.figures.nonlinear)
+NONLINEAR = "nonlinear"
+ALL = ("fig4",) + tuple(FIGURES) + (NONLINEAR,)
 
 
 def fig4_step(quick: bool) -> float:

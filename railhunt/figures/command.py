@@ -8,6 +8,12 @@ claims Section 4 and the Conclusions make about it with our verdict and the numb
 that decide it. The axis ranges are ours (the text does not give them) and are
 recorded in the report. ``--quick`` uses coarse grids (what CI runs).
 
+The page ``nonlinear`` (:mod:`railhunt.figures.nonlinear`) sets beside each other the
+eigenvalue and the nonlinear critical speeds of the 6, 14 and 20-DOF nonlinear curved
+cases, each with tread and with flange contact (whatever ``--contact`` says), with
+their bifurcation diagrams: ``DIR/nonlinear.csv``, ``.json``, ``.png`` and one
+``DIR/nonlinear-<dof>dof-<contact>.png`` per case.
+
 The report covers every figure in DIR: ``--only`` merges the figures it computes into
 DIR's report (its record ``DIR/report.json``) when that was made with the same grids,
 equation set and model, and is refused before computing when not.
@@ -21,8 +27,8 @@ import time
 from pathlib import Path
 
 from railhunt import cli, kernels
-from railhunt.figures import report
-from railhunt.figures.cases import ALL, FIGURES, compute, compute_fig4
+from railhunt.figures import nonlinear, report
+from railhunt.figures.cases import ALL, FIGURES, NONLINEAR, compute, compute_fig4
 from railhunt.figures.claims import Data, claim_118, claims, fig4_claims
 from railhunt.figures.plots import plot_fig4, plot_figure
 from railhunt.figures.tables import write_csv, write_fig4_csv
@@ -62,7 +68,7 @@ def _run(args) -> int:
     old = report.existing(args.out, names, now)  # refuses a report it cannot merge into
     command = " ".join(["python -m railhunt.figures", *args.argv])
     start = time.perf_counter()
-    figs = [FIGURES[n] for n in names if n != "fig4"]
+    figs = [FIGURES[n] for n in names if n in FIGURES]
     points = compute(figs, args.quick, args.jobs, args.equations, args.contact)
     by_figure = {}
     if "fig4" in names:
@@ -76,19 +82,33 @@ def _run(args) -> int:
         not_drawn += [f"{f.name}.png: not drawn: {t}" for t in
                       plot_figure(args.out / f"{f.name}.png", f, points, args.quick,
                                   args.equations, args.contact)]
+    if NONLINEAR in names:
+        page_start = time.perf_counter()
+        results = nonlinear.compute(nonlinear.cases(), args.quick, args.jobs, args.equations,
+                                    args.out)
+        nonlinear.write_tables(args.out, results)
+        table = nonlinear.rows(results)
+        nonlinear.plot_summary(args.out / f"{NONLINEAR}.png", table)
+        page_wall = time.perf_counter() - page_start
     found = claims(Data(points, args.quick), {f.name for f in figs})
     for f in figs:
         by_figure[f.name] = [c for c in found if c.figure == f.name]
     across = [c for c in found if c.figure == "all"]
     note = claim_118(args.quick)
     wall = time.perf_counter() - start
-    sections = {n: report.section(n, args.quick, by_figure[n], command, wall) for n in names}
+    sections = {n: report.section(n, args.quick, by_figure[n], command, wall) for n in names
+                if n != NONLINEAR}
+    if NONLINEAR in names:
+        sections[NONLINEAR] = nonlinear.section(table, args.quick, command, wall, page_wall)
     record = report.merged(old, now, sections, across, command, wall, note)
     path = report.write(args.out, record)
     for c in report.claims_of(record):
         print(f"{c.figure:>6}  {c.verdict:<10} {c.text}")
     for line in not_drawn:
         print(line)
+    if NONLINEAR in names:
+        for r in table:
+            print(f"{NONLINEAR}  {r['case']}: {nonlinear.summary_line(r)}")
     kept = [n for n in record["figures"] if n not in names]
     print(f"wrote {path} and the figures' CSV and PNG files "
           f"({time.perf_counter() - start:.0f} s)"

@@ -18,7 +18,7 @@ from importlib.metadata import version
 from pathlib import Path
 
 from railhunt import kernels
-from railhunt.figures.cases import ALL, FIG4_TITLE, FIGURES, fig4_grid_text
+from railhunt.figures.cases import ALL, FIG4_TITLE, FIGURES, NONLINEAR, fig4_grid_text
 from railhunt.figures.claims import Claim
 from railhunt.params import ParameterError
 
@@ -131,7 +131,9 @@ def render(record: dict) -> str:
     """report.md from the record."""
     s, env = record["settings"], record["environment"]
     claim_list = claims_of(record)
-    lines = ["# railhunt and the paper's Figures 4 to 11", "",
+    title = "# railhunt and the paper's Figures 4 to 11" + (
+        ", and the nonlinear critical speed" if NONLINEAR in record["figures"] else "")
+    lines = [title, "",
              _made_by(record) + f" on {env['cores']} cores (Python {env['python']}, numpy "
              f"{env['numpy']}, numba {env['numba']}; model hash `{s['model_hash'][:12]}`)."
              + (" **Quick mode: coarse grids.**" if s["quick"] else ""), "",
@@ -158,6 +160,9 @@ def render(record: dict) -> str:
     lines += [f"| {c.figure} | {c.text} | {c.verdict} |" for c in claim_list]
     lines += ["", "## The 118 km/h statement (Section 4)", "", record["note_118"], ""]
     for name, sec in record["figures"].items():
+        if "body" in sec:  # a page of its own layout (railhunt.figures.nonlinear)
+            lines += [f"## {sec['heading']}", "", *sec["body"]]
+            continue
         lines += [f"## {name[:3].title()}. {name[3:]}: {sec['title']}", "",
                   f"![{name}]({name}.png)", "",
                   f"Axis range (ours): {sec['grid']}. Fixed: {sec['fixed']}. "
