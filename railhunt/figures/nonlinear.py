@@ -43,6 +43,7 @@ COLUMNS = ["case", "dof", "creep", "contact", "R_m", "phise_rad", "eigenvalue_vc
            "criticality", "l1", "nonlinear_vcr_kmh", "nonlinear_vcr_at", "nonlinear_vcr_note",
            "amplitude_at_nonlinear_vcr_m", "amplitude_at_eigenvalue_vcr_m",
            "ramp_die_out_kmh", "ramp_status", "hopf_points", "folds", "branch_stops",
+           "lowest_stop_kmh",
            "mesh", "wall_s", "diagram"]
 
 
@@ -60,8 +61,9 @@ class Case:
         return f"{NAME}-{self.dof}dof-{self.contact}.png"
 
 
-def cases(dofs=DOFS, contacts=CONTACTS) -> list[Case]:
-    return [Case(d, c) for d in dofs for c in contacts]
+def cases(dofs=None, contacts=None) -> list[Case]:
+    """The page's cases (default: every DOF of :data:`DOFS`, each contact)."""
+    return [Case(d, c) for d in (dofs or DOFS) for c in (contacts or CONTACTS)]
 
 
 def mesh(quick: bool) -> Mesh:
@@ -154,6 +156,8 @@ def row(case: Case, doc: dict, wall: float) -> dict:
         "folds": "; ".join(f"{f['speed_kmh']:.2f} km/h, {1e3 * f['amplitude_m']:.3f} mm"
                            for f in doc["folds"]),
         "branch_stops": branch_stops(doc),
+        "lowest_stop_kmh": min((b["stop_speed_kmh"] for b in doc["branches"]
+                                if b["stop_speed_kmh"] is not None), default=None),
         "mesh": f"{doc['mesh']['intervals']}x{doc['mesh']['degree']}",
         "wall_s": round(wall, 2), "diagram": case.plot_name,
     }
@@ -181,29 +185,32 @@ def write_tables(out: Path, results: dict[Case, tuple[dict, float]]) -> None:
 
 def plot_summary(path: Path, table: list[dict]) -> None:
     """``nonlinear.png``: per case the eigenvalue Vcr, the nonlinear Vcr (or a note that
-    it was not found) and the ramp's die-out speed."""
+    it was not found), the lowest speed where a cycle branch stopped and the ramp's
+    die-out speed."""
     fig, ax = pl.subplots(figsize=(7.8, 5.2))
-    xs = range(len(table))
-    speeds = [v for r in table for v in (r["eigenvalue_vcr_kmh"], r["nonlinear_vcr_kmh"],
-                                         r["ramp_die_out_kmh"]) if v is not None]
-    low = min(speeds, default=SPEED_RANGE[0])
-    for key, marker, label in (("eigenvalue_vcr_kmh", "o", "eigenvalue Vcr"),
-                               ("nonlinear_vcr_kmh", "*", "nonlinear Vcr (stable cycles)"),
-                               ("ramp_die_out_kmh", "^", "ramp: die-out speed")):
+    xs = list(range(len(table)))
+    series = (("eigenvalue_vcr_kmh", "o", "eigenvalue Vcr"),
+              ("nonlinear_vcr_kmh", "*", "nonlinear Vcr (lowest stable cycle)"),
+              ("lowest_stop_kmh", "x", "lowest speed where a cycle branch stopped"),
+              ("ramp_die_out_kmh", "^", "ramp: die-out speed"))
+    speeds = [r[key] for r in table for key, _, _ in series if r[key] is not None]
+    for key, marker, label in series:
         pts = [(x, r[key]) for x, r in zip(xs, table) if r[key] is not None]
         ax.plot([p[0] for p in pts], [p[1] for p in pts], marker, ms=9, ls="none",
-                label=label, mfc="none" if marker == "^" else None)
+                label=label + ("" if pts else " (none)"),
+                mfc="none" if marker == "^" else None)
     for x, r in zip(xs, table):
-        if r["nonlinear_vcr_kmh"] is None:
-            ax.annotate("nonlinear Vcr\nnot found", (x, low), xytext=(0, -28),
-                        textcoords="offset points", ha="center", fontsize=7, color="C1")
-    ax.set_xticks(list(xs), [f"{r['dof']}-DOF\n{r['contact']}" for r in table], fontsize=8)
+        if r["nonlinear_vcr_kmh"] is None and r["eigenvalue_vcr_kmh"] is not None:
+            ax.annotate("nonlinear Vcr\nnot found", (x, r["eigenvalue_vcr_kmh"]),
+                        xytext=(0, -42), textcoords="offset points", ha="center",
+                        fontsize=7, color="C1")
+    ax.set_xticks(xs, [f"{r['dof']}-DOF\n{r['contact']}" for r in table], fontsize=8)
     ax.set_xlim(-0.6, len(table) - 0.4)
-    ax.set_ylim(low - 40, max(speeds, default=SPEED_RANGE[1]) + 20)
+    ax.set_ylim(min(speeds, default=SPEED_RANGE[0]) - 30,
+                max(speeds, default=SPEED_RANGE[1]) + 15)
     ax.set_ylabel("speed (km/h)")
-    ax.set_title(f"Nonlinear critical speed against the eigenvalue Vcr ({FIXED})",
-                 fontsize=9)
-    pl.legend_below(ax, ncol=3)
+    ax.set_title(f"Nonlinear critical speed and eigenvalue Vcr\n({FIXED})", fontsize=9)
+    pl.legend_below(ax, ncol=2)
     fig.tight_layout()
     pl.save(fig, path)
 
