@@ -24,6 +24,7 @@ import numpy as np
 from benchmarks.common import REPO, alternating_us, machine, run_python
 from benchmarks.distributed import bench_distributed
 from benchmarks.bifurcation import bench_bifurcation
+from benchmarks.figures_nonlinear import bench_figures_nonlinear
 from benchmarks.hopf import bench_hopf
 from benchmarks.sweep_interrupt import bench_sweep_interrupt
 from benchmarks.scan import bench_scan
@@ -234,6 +235,7 @@ def main(argv: list[str] | None = None) -> int:
     bench_hopf(rep, args.quick)
     bench_simulate(rep, args.quick)
     bench_bifurcation(rep, args.quick)
+    bench_figures_nonlinear(rep, args.quick)
     doc = {"quick": args.quick, "machine": machine(), "metrics": rep.metrics,
            "wall_s": time.perf_counter() - start,
            "command": "python -m benchmarks" + (" --quick" if args.quick else "")}
