@@ -76,7 +76,7 @@ def test_only_nonlinear_merges_into_a_report(tmp_path, capsys, monkeypatch):
     table = [line for line in report.splitlines() if line.startswith("| 6-DOF, ")]
     assert len(table) == 2
     for line in table:  # a reason with |y| in it does not split the table's cells
-        assert len(re.findall(r"(?<!\\)\|", line)) == 7, line
+        assert len(re.findall(r"(?<!\\)\|", line)) == 8, line
     # a later run of another figure keeps the page
     assert figures.main(["--quick", "--only", "fig4", "--out", str(out)]) == 0
     assert "keeps nonlinear" in capsys.readouterr().out

@@ -248,11 +248,13 @@ def summary_line(r: dict) -> str:
 
 def markdown(table: list[dict]) -> list[str]:
     """The page's body in report.md: the table, then each case's diagram."""
-    lines = ["| case | eigenvalue Vcr | criticality | nonlinear Vcr | amplitude of y_w11 at "
-             "the eigenvalue Vcr | ramp die-out speed |", "|---|---|---|---|---|---|"]
+    lines = ["| case | eigenvalue Vcr | criticality | nonlinear Vcr | folds of cycles | "
+             "amplitude of y_w11 at the eigenvalue Vcr | ramp die-out speed |",
+             "|---|---|---|---|---|---|---|"]
     lines += ["| " + " | ".join(c.replace("|", "\\|") for c in (
         r["case"], _kmh(r["eigenvalue_vcr_kmh"]), _criticality(r), _nonlinear(r),
-        _mm(r["amplitude_at_eigenvalue_vcr_m"]), _ramp(r))) + " |" for r in table]
+        r["folds"] or "none", _mm(r["amplitude_at_eigenvalue_vcr_m"]), _ramp(r))) + " |"
+        for r in table]
     lines += ["", f"![{NAME}]({NAME}.png)", ""]
     for r in table:
         lines += [f"![{r['case']}]({r['diagram']})", ""]
