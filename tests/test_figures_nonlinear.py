@@ -70,6 +70,8 @@ def test_only_nonlinear_merges_into_a_report(tmp_path, capsys, monkeypatch):
     assert csv_rows[0].split(",")[:4] == ["case", "dof", "creep", "contact"]
     assert len(csv_rows) == 3
     assert json.loads((out / "nonlinear.json").read_text())["rows"] == page["rows"]
+    assert (out / "nonlinear-6dof-flange.png").stat().st_size > 5000
+    assert not list(out.glob(".nonlinear-*"))  # the staged plots moved, the stage gone
     report = (out / "report.md").read_text()
     assert "![fig4](fig4.png)" in report and "## The nonlinear critical speed" in report
     assert "![nonlinear](nonlinear.png)" in report

@@ -22,7 +22,9 @@ equation set and model, and is refused before computing when not.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -69,6 +71,21 @@ def _run(args) -> int:
     command = " ".join(["python -m railhunt.figures", *args.argv])
     start = time.perf_counter()
     figs = [FIGURES[n] for n in names if n in FIGURES]
+    staged = (tempfile.TemporaryDirectory(dir=args.out, prefix=".nonlinear-")
+              if NONLINEAR in names else contextlib.nullcontext())
+    with staged as stage:  # the page's plots kept aside until every case is done
+        page = None
+        if stage is not None:
+            page_start = time.perf_counter()
+            results = nonlinear.compute(nonlinear.cases(), args.quick, args.jobs,
+                                        args.equations, Path(stage))
+            page = (results, time.perf_counter() - page_start, Path(stage))
+        return _figures(args, names, figs, old, now, command, start, page)
+
+
+def _figures(args, names, figs, old, now, command, start, page) -> int:
+    """Everything after the nonlinear page's cases (``page``: their results, time and
+    staged plots, or None): the figures computed, every file written, the report."""
     points = compute(figs, args.quick, args.jobs, args.equations, args.contact)
     by_figure = {}
     if "fig4" in names:
@@ -82,14 +99,10 @@ def _run(args) -> int:
         not_drawn += [f"{f.name}.png: not drawn: {t}" for t in
                       plot_figure(args.out / f"{f.name}.png", f, points, args.quick,
                                   args.equations, args.contact)]
-    if NONLINEAR in names:
-        page_start = time.perf_counter()
-        results = nonlinear.compute(nonlinear.cases(), args.quick, args.jobs, args.equations,
-                                    args.out)
-        nonlinear.write_tables(args.out, results)
+    if page is not None:
+        results, page_wall, stage = page
         table = nonlinear.rows(results)
-        nonlinear.plot_summary(args.out / f"{NONLINEAR}.png", table)
-        page_wall = time.perf_counter() - page_start
+        nonlinear.publish(stage, args.out, results)
     found = claims(Data(points, args.quick), {f.name for f in figs})
     for f in figs:
         by_figure[f.name] = [c for c in found if c.figure == f.name]
@@ -98,7 +111,7 @@ def _run(args) -> int:
     wall = time.perf_counter() - start
     sections = {n: report.section(n, args.quick, by_figure[n], command, wall) for n in names
                 if n != NONLINEAR}
-    if NONLINEAR in names:
+    if page is not None:
         sections[NONLINEAR] = nonlinear.section(table, args.quick, command, wall, page_wall)
     record = report.merged(old, now, sections, across, command, wall, note)
     path = report.write(args.out, record)
@@ -106,7 +119,7 @@ def _run(args) -> int:
         print(f"{c.figure:>6}  {c.verdict:<10} {c.text}")
     for line in not_drawn:
         print(line)
-    if NONLINEAR in names:
+    if page is not None:
         for r in table:
             print(f"{NONLINEAR}  {r['case']}: {nonlinear.summary_line(r)}")
     kept = [n for n in record["figures"] if n not in names]

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -94,8 +95,8 @@ def solve(dof: int, contact: str, equations: str, quick: bool,
 
 def compute(todo: list[Case], quick: bool, jobs: int, equations: str = "paper",
             out: Path | None = None) -> dict[Case, tuple[dict, float]]:
-    """Every case's diagram record and wall time; with ``out``, its plot written there.
-    The cases run on ``jobs`` processes, the largest first."""
+    """Every case's diagram record and wall time; with ``out``, its plot written there
+    (:attr:`Case.plot_name`). The cases run on ``jobs`` processes, the largest first."""
     order = sorted(todo, key=lambda c: (-c.dof, c.contact != "flange"))
     args = [(c.dof, c.contact, equations, quick,
              None if out is None else str(out / c.plot_name)) for c in order]
@@ -179,6 +180,15 @@ def write_tables(out: Path, results: dict[Case, tuple[dict, float]]) -> None:
         COLUMNS, [{k: _csv_value(r[k]) for k in COLUMNS} for r in table]))
     doc = {"rows": table, "diagrams": [{"case": c.label, **d} for c, (d, _) in results.items()]}
     journal.atomic_write(out / f"{NAME}.json", cli.json_text(doc, indent=1) + "\n")
+
+
+def publish(stage: Path, out: Path, results: dict[Case, tuple[dict, float]]) -> None:
+    """The page's files into ``out``: each case's plot from ``stage`` (where
+    :func:`compute` drew it), the tables and ``nonlinear.png``."""
+    for case in results:
+        os.replace(stage / case.plot_name, out / case.plot_name)
+    write_tables(out, results)
+    plot_summary(out / f"{NAME}.png", rows(results))
 
 
 # --- the plot and the report's page ----------------------------------------------------
