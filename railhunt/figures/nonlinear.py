@@ -17,7 +17,6 @@ side) and one ``nonlinear-<dof>dof-<contact>.png`` per case (:func:`diagram.plot
 from __future__ import annotations
 
 import json
-import math
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -35,6 +34,7 @@ TITLE = "The nonlinear critical speed, tread and flange contact"
 DOFS = (6, 14, 20)
 CONTACTS = ("tread", "flange")
 CREEP = "nonlinear"
+FIXED = "Appendix values, 6250 m curve (phise 0.0873 rad), nonlinear creep"
 #: the collocation mesh (intervals, degree): the diagram's default, and for --quick
 FULL_MESH, QUICK_MESH = (INTERVALS, DEGREE), (8, 3)
 #: a Hopf point within this of the eigenvalue Vcr (km/h) is the one at Vcr
@@ -76,8 +76,6 @@ def grid_text(quick: bool) -> str:
     return (f"speed {SPEED_RANGE[0]:g} to {SPEED_RANGE[1]:g} km/h, equilibria every "
             f"{diagram.EQUILIBRIUM_STEP:g} km/h; collocation {m.N} intervals of degree {m.m}")
 
-
-FIXED = "Appendix values, 6250 m curve (phise 0.0873 rad), nonlinear creep"
 
 
 def solve(dof: int, contact: str, equations: str, quick: bool,
