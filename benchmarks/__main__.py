@@ -25,6 +25,7 @@ from benchmarks.common import REPO, alternating_us, machine, run_python
 from benchmarks.distributed import bench_distributed
 from benchmarks.bifurcation import bench_bifurcation
 from benchmarks.flange_cycles import bench_flange_bifurcation
+from benchmarks.figures_nonlinear import bench_figures_nonlinear
 from benchmarks.hopf import bench_hopf
 from benchmarks.march import bench_march
 from benchmarks.sweep_interrupt import bench_sweep_interrupt
@@ -239,6 +240,7 @@ def main(argv: list[str] | None = None) -> int:
     bench_simulate(rep, args.quick)
     bench_bifurcation(rep, args.quick)
     bench_flange_bifurcation(rep, args.quick)
+    bench_figures_nonlinear(rep, args.quick)
     doc = {"quick": args.quick, "machine": machine(), "metrics": rep.metrics,
            "wall_s": time.perf_counter() - start,
            "command": "python -m benchmarks" + (" --quick" if args.quick else "")}
