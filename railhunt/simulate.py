@@ -44,6 +44,10 @@ def _parser() -> argparse.ArgumentParser:
                     help="add VALUE (SI: m, rad, m/s, rad/s) to state NAME of the "
                          "equilibrium (repeatable), e.g. --disturb y_w11=0.003 "
                          "--disturb y_w11_dot=0.05")
+    ap.add_argument("--from", dest="start_file", metavar="CSV",
+                    help=f"start from the state in the last row of CSV (a {CSV_NAME} of "
+                         "this command, same model) instead of the equilibrium; "
+                         "--disturb is added to it")
     ap.add_argument("--duration", metavar="S",
                     help="simulated time in seconds (required with --speed; with --ramp "
                          "at most, and by default, the ramp's time)")
@@ -60,6 +64,39 @@ def _parser() -> argparse.ArgumentParser:
                          "time (and speed, for a ramp), the flange clearance drawn")
     ap.add_argument("--json", action="store_true", help=f"print DIR/{JSON_NAME} on stdout")
     return ap
+
+
+def read_state(path: Path, k) -> np.ndarray:
+    """The state in the last row of ``path``, a CSV with a column per state of ``k``
+    (a simulation.csv of this command).
+
+    Raises:
+        ParameterError: the file is missing or unreadable, has no data row, lacks a
+            state of the model, or holds a value that is not a finite number.
+    """
+    try:
+        with path.open(newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise ParameterError(f"--from {path}: cannot be read ({exc})") from None
+    if len(rows) < 2:
+        raise ParameterError(f"--from {path}: no data row")
+    header, last = rows[0], rows[-1]
+    missing = [name for name in k.state_names if name not in header]
+    if missing:
+        raise ParameterError(f"--from {path}: no column {missing[0]} (a run of another "
+                             f"model than the {k.dof}-DOF one?)")
+    x = np.empty(k.n_states)
+    for i, name in enumerate(k.state_names):
+        j = header.index(name)
+        try:
+            x[i] = float(last[j])
+        except (ValueError, IndexError):
+            x[i] = math.nan
+        if not math.isfinite(x[i]):
+            raise ParameterError(f"--from {path}: {name} in the last row is not a finite "
+                                 "number")
+    return x
 
 
 def parse_ramp(text: str) -> tuple[float, float, float]:
@@ -128,7 +165,8 @@ def record(sim: timedomain.Simulation, wall_s: float, files: list[str]) -> dict:
                   "duration_s": sim.duration,
                   "equilibrium": dict(zip(k.state_names, map(float, sim.start.x))),
                   "equilibrium_flags": list(sim.start.flags),
-                  "disturbance": sim.disturbance},
+                  "disturbance": sim.disturbance,
+                  "initial_state": dict(zip(k.state_names, map(float, sim.x0)))},
         "solver": {"method": integrate.METHOD, "rtol": sim.rtol, "atol": sim.atol,
                    **sim.run.stats, "wall_s": wall_s},
         "ending": sim.ending(),
@@ -269,6 +307,7 @@ def _run(args) -> int:
     disturb = parse_disturb(args.disturb)
     k = kernels.load(args.dof, args.creep, args.equations, args.contact)
     timedomain.disturbance_vector(k, disturb)  # names checked before anything is written
+    x0 = None if args.start_file is None else read_state(Path(args.start_file), k)
     out = cli.output_folder(args.out)
     paths = [out / CSV_NAME, out / JSON_NAME] + ([out / PLOT_NAME] if args.plot else [])
     existed = out.is_dir()
@@ -278,7 +317,8 @@ def _run(args) -> int:
             if path.exists() and not path.is_file():
                 raise ParameterError(f"{path} exists and is not a file")
         t0 = time.perf_counter()
-        sim = timedomain.simulate(k, params, start, duration, disturb, rate, dt, rtol, atol)
+        sim = timedomain.simulate(k, params, start, duration, disturb, rate, dt, rtol, atol,
+                                  x0=x0)
         wall = time.perf_counter() - t0
     except BaseException:
         if not existed and not any(out.iterdir()):

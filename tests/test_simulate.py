@@ -171,33 +171,14 @@ def test_ramp_refuses_a_rising_ramp_and_reports_no_hunting():
     assert r.status == "not hunting" and r.die_out_kmh is None
 
 
-# --- a vehicle with a kink: the 6-DOF tread model plus the dead-band flange spring of
-# docs/model.md on each wheelset, as the flange kernels will have it (a test system:
-# the integrator takes any residual; the surfaces are the same y_wij = +-delta)
+# --- a vehicle with a kink: the 6-DOF model with flange contact (the dead-band spring of
+# docs/model.md on each wheelset; the integrator's surfaces are y_wij = +-delta)
 
-from dataclasses import replace  # noqa: E402
-
-from numba import njit, types  # noqa: E402
-
-from generated import dof6_nonlinear  # noqa: E402
-from railhunt.compiled import F8V  # noqa: E402
-
-_K6 = kernels.load(6, "nonlinear")
-_KR, _DELTA, _MW = (_K6.param_names.index(n) for n in ("Kr", "delta", "mw"))
-
-
-@njit(types.void(F8V, F8V, F8V), cache=True)
-def flange6(x, p, out):
-    dof6_nonlinear.residual(x, p, out)
-    for i in (0, 2):  # y_w11, y_w12; their accelerations are out[6 + i]
-        if x[i] > p[_DELTA]:
-            out[6 + i] -= p[_KR] * (x[i] - p[_DELTA]) / p[_MW]
-        elif x[i] < -p[_DELTA]:
-            out[6 + i] -= p[_KR] * (x[i] + p[_DELTA]) / p[_MW]
+_F6 = kernels.load(6, "nonlinear", contact="flange")  # the generated flange kernels
 
 
 def test_flange_kink_on_the_vehicle_tolerance_independent():
-    k = replace(_K6, residual=flange6)
+    k = _F6
     params = Parameters()
     a = simulate(k, params, 420.0, 3.0, {"y_w11": 8e-3})
     b = simulate(k, params, 420.0, 3.0, {"y_w11": 8e-3}, rtol=1e-9, atol=1e-12)
@@ -213,6 +194,31 @@ def test_flange_kink_on_the_vehicle_tolerance_independent():
 
 
 def test_ramp_with_the_flange_kink():
-    k = replace(_K6, residual=flange6)
+    k = _F6
     r = die_out_speed(k, Parameters(), 420.0, 300.0, -1.0)
     assert r.status == "died out" and 340.0 < r.die_out_kmh < VCR6
+
+
+def test_from_a_previous_run_continues_it(tmp_path, capsys):
+    """--from starts at the last row of a simulation.csv: 1 s then 1 s more from its end
+    gives the state of one 2 s run (to the integrator's accuracy); another model's file
+    and a missing file are refused."""
+    one, two, whole = tmp_path / "a", tmp_path / "b", tmp_path / "c"
+    base = ["--dof", "6", "--speed", "400", "--disturb", "y_w11=0.004"]
+    assert _cli([*base, "--duration", "1", "--out", str(one)], capsys)[0] == 0
+    assert _cli(["--dof", "6", "--speed", "400", "--duration", "1", "--from",
+                 str(one / "simulation.csv"), "--out", str(two)], capsys)[0] == 0
+    assert _cli([*base, "--duration", "2", "--out", str(whole)], capsys)[0] == 0
+    end_one = np.loadtxt(one / "simulation.csv", delimiter=",", skiprows=1)[-1, 2:]
+    cont = np.loadtxt(two / "simulation.csv", delimiter=",", skiprows=1)
+    ref = np.loadtxt(whole / "simulation.csv", delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(cont[0, 2:], end_one)
+    lat = [0, 2]
+    assert np.abs(cont[-1, 2:][lat] - ref[-1, 2:][lat]).max() < 1e-6
+    assert np.abs(ref[:, 2:][:, lat]).max() > 4e-3  # hunting: a real motion compared
+    code, out, err = _cli(["--dof", "20", "--speed", "400", "--duration", "1", "--from",
+                           str(one / "simulation.csv"), "--out", str(tmp_path / "d")], capsys)
+    assert code == 2 and "no column" in err and not (tmp_path / "d").exists()
+    code, out, err = _cli(["--dof", "6", "--speed", "400", "--duration", "1", "--from",
+                           str(tmp_path / "none.csv"), "--out", str(tmp_path / "e")], capsys)
+    assert code == 2 and "cannot be read" in err and not (tmp_path / "e").exists()
