@@ -68,6 +68,15 @@ def _run(args) -> int:
     mesh = _mesh(args)
     if args.check_ramp:
         rampcheck.check_rate(args.ramp_rate, args.ramp_from, args.ramp_to)
+        lo, hi = speed_range
+        for name, v in (("--ramp-from", args.ramp_from), ("--ramp-to", args.ramp_to)):
+            if v is not None and not lo <= v <= hi:
+                raise ParameterError(f"{name} {v:g} km/h is outside the speed range "
+                                     f"{lo:g}:{hi:g} (--speed-range)")
+    elif (args.ramp_from, args.ramp_to) != (None, None) or (
+            args.ramp_rate != rampcheck.DEFAULT_RATE):
+        raise ParameterError("--ramp-rate, --ramp-from and --ramp-to set the ramp of "
+                             "--check-ramp: add --check-ramp")
     paths = [args.out / name for name in (EQUILIBRIA, CYCLES, JSON_NAME)]
     if args.plot:
         paths.append(args.out / PLOT)

@@ -141,7 +141,9 @@ class Diagram:
                     "branch": bi + 1, "speed_kmh": f"{pt.V / KMH:.6f}",
                     "period_s": f"{pt.T:.9e}", "amplitude_m": f"{pt.amplitude:.9e}",
                     "y_w11_max_m": f"{y.max():.9e}", "y_w11_min_m": f"{y.min():.9e}",
-                    "lateral_peak_m": f"{pt.peak:.9e}", "stable": int(pt.stable),
+                    "lateral_peak_m": f"{pt.peak:.9e}",
+                    # undecided (empty) where the multipliers are too inaccurate
+                    "stable": int(pt.stable) if pt.reliable else "",
                     "unstable_multipliers": pt.unstable_count,
                     "max_multiplier": f"{pt.max_multiplier:.9e}",
                     "trivial_multiplier_error": f"{pt.trivial_error:.3e}",
@@ -165,7 +167,7 @@ class Diagram:
                 "points": len(br.points),
                 "speed_kmh": [round(min(p.V for p in pts) / KMH, 6),
                               round(max(p.V for p in pts) / KMH, 6)] if pts else None,
-                "stable_points": sum(p.stable for p in pts),
+                "stable_points": sum(p.stable and p.reliable for p in pts),
                 "unreliable_points": sum(not p.reliable for p in pts),
                 "stop": br.stop, "stop_reason": br.reason,
                 "stop_speed_kmh": None if br.stop_V is None else round(br.stop_V / KMH, 6)})
@@ -226,8 +228,10 @@ class Diagram:
             span = f"{rng[0]:.2f} to {rng[1]:.2f} km/h" if rng else "no points"
             stop = "" if br["stop_speed_kmh"] is None else f" at {br['stop_speed_kmh']:.2f} km/h"
             bad = br["unreliable_points"]
-            shaky = (f" ({bad} with multipliers too inaccurate to decide stability: "
-                     f"|mu_trivial - 1| > {cycles.RELIABLE:g}, refine --intervals)" if bad else "")
+            hint = ("; refine --intervals" if self.contact == "tread"
+                    else ", where a wheelset grazes the flange")
+            shaky = (f", {bad} undecided (multipliers too inaccurate to decide stability: "
+                     f"|mu_trivial - 1| > {cycles.RELIABLE:g}{hint})" if bad else "")
             lines.append(f"  branch {i + 1} from {br['from_hopf_kmh']:.2f} km/h: {br['points']} "
                          f"points, {span}, {br['stable_points']} stable{shaky}; "
                          f"stopped{stop}: {br['stop_reason']}")
@@ -350,21 +354,50 @@ def compute(dof: int, creep: str, params: Parameters, speed_range: tuple[float, 
 
 def plot(d: Diagram, path) -> None:
     """The diagram: y_w11 of the equilibrium (solid where stable, dashed where not) and
-    the extremes of y_w11 over each cycle (filled markers stable, open unstable), folds
-    and Hopf points marked, the flange clearance drawn, and the ramp's speed if set."""
+    the extremes of y_w11 over each cycle (filled markers stable, open unstable, crosses
+    undecided), folds and Hopf points marked, the flange clearance drawn, and the ramp's
+    speed if set; over the whole speed range and, below, around the cycles."""
     from railhunt import plotting
-    fig, ax = plotting.subplots(figsize=(7.5, 5))
+    speeds = [p.V / KMH for br in d.branches for p in br.points]
+    zoom = None
+    if speeds:
+        lo, hi = min(speeds), max(speeds)
+        pad = max(2.0, 0.1 * (hi - lo))
+        zoom = (max(d.speed_range[0], lo - pad), min(d.speed_range[1], hi + pad))
+    fig, axes = plotting.subplots(2 if zoom else 1, 1, figsize=(7.5, 8.5 if zoom else 5),
+                                  squeeze=False)
+    for i, ax in enumerate(axes[:, 0]):
+        _draw(ax, d, labels=i == len(axes) - 1)
+        ax.set_xlim(*(d.speed_range if i == 0 else zoom))
+        ax.set_xlabel("speed (km/h)")
+        ax.set_ylabel(f"{LEADING} (mm)")
+    nl = d.nonlinear_vcr_kmh
+    axes[0, 0].set_title(f"{d.k.dof}-DOF {d.k.creep}, {d.contact} contact: eigenvalue Vcr "
+                         f"{d.eigenvalue_vcr_kmh or math.nan:.1f} km/h, nonlinear Vcr "
+                         + ("not found" if nl is None else f"{nl:.1f} km/h"), fontsize=9)
+    plotting.legend_below(axes[-1, 0])
+    fig.tight_layout()
+    plotting.save(fig, path)
+
+
+def _draw(ax, d: Diagram, labels: bool) -> None:
+    """One panel of :func:`plot` (legend labels only where ``labels``)."""
+    def lab(text):
+        return text if labels else None
     sp = np.array([e.speed_kmh for e in d.equilibria])
     y = np.array([e.y for e in d.equilibria]) * 1e3
     st = np.array([e.stable for e in d.equilibria])
-    inside = np.array(["flange" not in e.flags for e in d.equilibria])
+    # with flange contact an equilibrium beyond the clearance is inside the model
+    inside = np.array([d.contact == "flange" or "flange" not in e.flags
+                       for e in d.equilibria])
     if len(sp):
-        ax.plot(sp, np.where(st & inside, y, np.nan), "k-", lw=1.6, label="equilibrium, stable")
+        ax.plot(sp, np.where(st & inside, y, np.nan), "k-", lw=1.6,
+                label=lab("equilibrium, stable"))
         ax.plot(sp, np.where(~st & inside, y, np.nan), "k--", lw=1.2,
-                label="equilibrium, unstable")
-        if d.contact == "tread" and not inside.all():
+                label=lab("equilibrium, unstable"))
+        if not inside.all():
             ax.plot(sp, np.where(~inside, y, np.nan), "-", color="0.7", lw=1.2,
-                    label="equilibrium beyond the flange clearance (outside the model)")
+                    label=lab("equilibrium beyond the flange clearance (outside the model)"))
     extremes = [0.0]
     fold_labelled = False
     idx = d.k.state_names.index(LEADING)
@@ -376,35 +409,31 @@ def plot(d: Diagram, path) -> None:
         ext = np.array([(p.orbit.sample()[:, idx].max(), p.orbit.sample()[:, idx].min())
                         for p in pts]) * 1e3
         extremes.append(float(np.max(np.abs(ext))))
-        stab = np.array([p.stable for p in pts])
+        sure = np.array([p.reliable for p in pts])
+        stab = np.array([p.stable for p in pts]) & sure
         color = f"C{bi % 10}"
         for col in (0, 1):
             ax.plot(V, ext[:, col], "-", color=color, lw=0.8)
-            for mask, word, mfc in ((stab, "stable", color), (~stab, "unstable", "none")):
+            for mask, word, mark, mfc in ((stab, "stable", "o", color),
+                                          (~stab & sure, "unstable", "o", "none"),
+                                          (~sure, "undecided", "x", color)):
                 if mask.any():
-                    ax.plot(V[mask], ext[mask, col], "o", color=color, mfc=mfc, ms=3.5,
-                            label=f"cycles of branch {bi + 1}, {word}" if col == 0 else None)
+                    ax.plot(V[mask], ext[mask, col], mark, color=color, mfc=mfc, ms=3.5,
+                            label=lab(f"cycles of branch {bi + 1}, {word}") if col == 0
+                            else None)
         for p in br.of_kind(cycles.FOLD):
             e = p.orbit.sample()[:, idx] * 1e3
             ax.plot([p.V / KMH] * 2, [e.max(), e.min()], "r*", ms=9,
-                    label=None if fold_labelled else "fold")
+                    label=None if fold_labelled else lab("fold"))
             fold_labelled = True
     for i, c in enumerate(d.hopf):
         yh = float(c.point.x[idx]) * 1e3
-        ax.plot(c.speed_kmh, yh, "s", color="m", ms=6, label="Hopf point" if i == 0 else None)
-    ax.set_ylim(-1.15 * max(3e3 * d.delta, max(extremes)), 1.15 * max(3e3 * d.delta, max(extremes)))
-    ax.set_xlim(*d.speed_range)
+        ax.plot(c.speed_kmh, yh, "s", color="m", ms=6, label=lab("Hopf point") if i == 0 else None)
+    top = 1.15 * max(1.5e3 * d.delta, max(extremes), float(np.max(np.abs(y))) if len(y) else 0)
+    ax.set_ylim(-top, top)
     for sgn in (1, -1):
         ax.axhline(sgn * d.delta * 1e3, color="0.5", lw=1, ls=":",
-                   label="flange clearance" if sgn > 0 else None)
+                   label=lab("flange clearance") if sgn > 0 else None)
     if d.ramp and d.ramp.get("speed_kmh") is not None:
-        ax.axvline(d.ramp["speed_kmh"], color="C3", lw=1, ls="-.", label="ramp")
-    ax.set_xlabel("speed (km/h)")
-    ax.set_ylabel(f"{LEADING} (mm): equilibrium, and cycle extremes")
-    nl = d.nonlinear_vcr_kmh
-    ax.set_title(f"{d.k.dof}-DOF {d.k.creep}, {d.contact} contact: eigenvalue Vcr "
-                 f"{d.eigenvalue_vcr_kmh or math.nan:.1f} km/h, nonlinear Vcr "
-                 + ("not found" if nl is None else f"{nl:.1f} km/h"), fontsize=9)
-    plotting.legend_below(ax)
-    fig.tight_layout()
-    plotting.save(fig, path)
+        ax.axvline(d.ramp["speed_kmh"], color="C3", lw=1, ls="-.", label=lab("ramp"))
+

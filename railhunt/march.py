@@ -265,18 +265,8 @@ def _newton(residual, jacobian, x, p, n, g, max_iter, f, J, flange):
             finite = finite and math.isfinite(dq[i])
         if not finite:
             break
-        step = 1.0
-        new = res
-        while step >= MIN_STEP:
-            for i in range(n):
-                trial[i] = x[i] + step * dq[i]
-            residual(trial, p, f)
-            new = _scaled(f, n, g)
-            if math.isfinite(new) and new <= (1.0 - 1e-4 * step) * res:
-                break
-            step *= 0.5
-        else:
-            new = -1.0
+        new = _line_search(residual, x, p, n, g, dq, trial, res, f)
+        if new < 0.0:
             if flange.size:
                 new = _kink_step(residual, jacobian, x, p, n, g, dq, trial, res, f, J,
                                  flange, A, piv)
@@ -333,11 +323,18 @@ def _kink_step(residual, jacobian, x, p, n, g, dq, trial, res, f, J, flange, A, 
     for i in range(n):
         if not math.isfinite(dk[i]):
             return -1.0
-    xk = trial.copy()
+    return _line_search(residual, trial.copy(), p, n, g, dk, trial, res, f)
+
+
+@njit(cache=True)
+def _line_search(residual, x, p, n, g, dq, trial, res, f):
+    """The longest of the steps ``x + s dq`` (coordinates), ``s = 1, 1/2, ... MIN_STEP``,
+    whose scaled residual is at most ``(1 - 1e-4 s) res``: written into ``trial``, its
+    residual returned (-1 if none descends; :func:`railhunt.analysis._line_search`)."""
     s = 1.0
     while s >= MIN_STEP:
         for i in range(n):
-            trial[i] = xk[i] + s * dk[i]
+            trial[i] = x[i] + s * dq[i]
         residual(trial, p, f)
         new = _scaled(f, n, g)
         if math.isfinite(new) and new <= (1.0 - 1e-4 * s) * res:

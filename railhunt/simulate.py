@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import csv
 import io
+import json
 import math
 import os
 import time
@@ -25,6 +26,7 @@ from railhunt.params import ParameterError, to_float
 CSV_NAME, JSON_NAME, PLOT_NAME = "simulation.csv", "simulation.json", "lateral.png"
 DEFAULT_OUT = Path("results") / "simulate"
 EXIT_BLEW_UP = 1
+MAX_SAMPLES = 1e7  # output rows a run may write (a 40-state row is about 1 kB of CSV)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -82,10 +84,19 @@ def read_state(path: Path, k) -> np.ndarray:
     if len(rows) < 2:
         raise ParameterError(f"--from {path}: no data row")
     header, last = rows[0], rows[-1]
-    missing = [name for name in k.state_names if name not in header]
-    if missing:
-        raise ParameterError(f"--from {path}: no column {missing[0]} (a run of another "
-                             f"model than the {k.dof}-DOF one?)")
+    if header[2:] != list(k.state_names):
+        raise ParameterError(f"--from {path}: its columns are not the states of the "
+                             f"{k.dof}-DOF model (a run of another model?)")
+    sidecar = path.with_name(JSON_NAME)
+    if sidecar.is_file():  # the run's own record: the same model, contact included
+        try:
+            model = json.loads(sidecar.read_text(encoding="utf-8")).get("model", {})
+        except (OSError, ValueError):
+            model = {}
+        for key in ("dof", "creep", "equations", "contact"):
+            if key in model and model[key] != getattr(k, key):
+                raise ParameterError(f"--from {path}: a run with {key} {model[key]}, not "
+                                     f"{getattr(k, key)} ({sidecar})")
     x = np.empty(k.n_states)
     for i, name in enumerate(k.state_names):
         j = header.index(name)
@@ -300,6 +311,10 @@ def _run(args) -> int:
             raise ParameterError(f"speed {v:g} km/h is outside the speed range {lo:g}:{hi:g} "
                                  "(--speed-range)")
     dt = _positive("--dt", args.dt)
+    if duration / dt > MAX_SAMPLES:
+        raise ParameterError(f"--duration {duration:g} s at --dt {dt:g} s gives "
+                             f"{duration / dt:.3g} output rows, more than {MAX_SAMPLES:.0e}: "
+                             "choose a larger --dt")
     rtol = _positive("--rtol", args.rtol)
     if rtol >= 1:
         raise ParameterError(f"--rtol must be below 1, got {args.rtol}")
@@ -317,14 +332,16 @@ def _run(args) -> int:
             if path.exists() and not path.is_file():
                 raise ParameterError(f"{path} exists and is not a file")
         t0 = time.perf_counter()
-        sim = timedomain.simulate(k, params, start, duration, disturb, rate, dt, rtol, atol,
-                                  x0=x0)
+        with cli.interruptible():
+            sim = timedomain.simulate(k, params, start, duration, disturb, rate, dt, rtol,
+                                      atol, x0=x0)
         wall = time.perf_counter() - t0
     except BaseException:
         if not existed and not any(out.iterdir()):
             out.rmdir()  # nothing was written: leave no empty folder behind
         raise
     doc = record(sim, wall, [str(p) for p in paths])
+    doc["start"]["from_file"] = None if args.start_file is None else str(args.start_file)
     text = cli.json_text(doc, indent=1)
     if args.plot:
         plot(out / PLOT_NAME, sim)

@@ -11,6 +11,8 @@ surfaces ``y_wij = +-delta`` of every wheelset (the flange contact boundary: a k
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 from dataclasses import dataclass, field
 
@@ -217,7 +219,35 @@ def advance(ws: Workspace, params: Parameters, x: np.ndarray, speed_kmh: float,
     p = params.vector(speed_kmh * KMH)
     delta = float(p[ws.delta_index])
     times = integrate.sample_times(0.0, duration, dt)
-    return integrate.integrate(ws.k.residual, x, p, (0.0, duration), times, rtol=rtol,
-                               atol=atol, rate=rate_kmh_s * KMH,
-                               surfaces=flange_surfaces(ws, p), limit_index=ws.lateral,
-                               limit=BLOWUP_CLEARANCES * delta, h0=h0)
+    surfaces = flange_surfaces(ws, p)
+    # in pieces of CHUNK_S simulated seconds: the compiled loop does not see signals, so
+    # Ctrl-C and SIGTERM take effect between pieces (milliseconds apart)
+    edges = np.append(np.arange(0.0, duration, CHUNK_S), duration)
+    runs = []
+    for i, (t0, t1) in enumerate(zip(edges[:-1], edges[1:])):
+        inside = (times >= t0) & (times <= t1) if i == 0 else (times > t0) & (times <= t1)
+        p0 = params.vector((speed_kmh + rate_kmh_s * t0) * KMH)
+        run = integrate.integrate(ws.k.residual, x, p0, (float(t0), float(t1)),
+                                  times[inside], rtol=rtol, atol=atol, rate=rate_kmh_s * KMH,
+                                  surfaces=surfaces, limit_index=ws.lateral,
+                                  limit=BLOWUP_CLEARANCES * delta, h0=h0)
+        runs.append(run)
+        if not run.finished:
+            break
+        x, h0 = run.x_end, run.h_next
+    return _joined(runs)
+
+
+#: simulated seconds integrated in one compiled call (see :func:`advance`)
+CHUNK_S = 2.0
+
+
+def _joined(runs: list) -> integrate.Run:
+    """One run of consecutive pieces: samples and events end to end, statistics summed."""
+    if len(runs) == 1:
+        return runs[0]
+    last = runs[-1]
+    stats = {key: sum(r.stats[key] for r in runs) for key in last.stats}
+    return dataclasses.replace(last, t=np.concatenate([r.t for r in runs]),
+                               x=np.concatenate([r.x for r in runs]),
+                               events=np.concatenate([r.events for r in runs]), stats=stats)

@@ -90,6 +90,9 @@ def test_command_writes_the_diagram(tmp_path, capsys):
     (["--check-ramp", "--ramp-rate", "0"], "--ramp-rate must be a positive"),
     (["--check-ramp", "--ramp-rate", "-1"], "--ramp-rate must be a positive"),
     (["--check-ramp", "--ramp-from", "350", "--ramp-to", "360"], "does not decrease"),
+    (["--check-ramp", "--ramp-from", "900"], "outside the speed range"),
+    (["--ramp-rate", "0.5"], "add --check-ramp"),
+    (["--ramp-to", "300"], "add --check-ramp"),
 ])
 def test_bad_input_writes_nothing(extra, message, tmp_path, capsys):
     out = tmp_path / "never"

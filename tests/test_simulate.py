@@ -81,6 +81,7 @@ BAD = [
     (["--speed", "300", "--ramp", "300:200:1", "--duration", "1"], "not allowed"),
     (["--speed", "800", "--duration", "1"], "speed range"),
     (["--speed", "300", "--duration", "1", "--rtol", "2"], "--rtol"),
+    (["--speed", "300", "--duration", "1e6"], "output rows"),
 ]
 
 
@@ -218,7 +219,13 @@ def test_from_a_previous_run_continues_it(tmp_path, capsys):
     assert np.abs(ref[:, 2:][:, lat]).max() > 4e-3  # hunting: a real motion compared
     code, out, err = _cli(["--dof", "20", "--speed", "400", "--duration", "1", "--from",
                            str(one / "simulation.csv"), "--out", str(tmp_path / "d")], capsys)
-    assert code == 2 and "no column" in err and not (tmp_path / "d").exists()
+    assert code == 2 and "another model" in err and not (tmp_path / "d").exists()
+    code, out, err = _cli(["--dof", "6", "--contact", "flange", "--speed", "400", "--duration",
+                           "1", "--from", str(one / "simulation.csv"), "--out",
+                           str(tmp_path / "f")], capsys)  # its simulation.json: tread
+    assert code == 2 and "contact tread" in err and not (tmp_path / "f").exists()
+    doc = json.loads((two / "simulation.json").read_text())
+    assert doc["start"]["from_file"] == str(one / "simulation.csv")
     code, out, err = _cli(["--dof", "6", "--speed", "400", "--duration", "1", "--from",
                            str(tmp_path / "none.csv"), "--out", str(tmp_path / "e")], capsys)
     assert code == 2 and "cannot be read" in err and not (tmp_path / "e").exists()
