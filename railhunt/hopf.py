@@ -438,10 +438,8 @@ def smoothness(k, x: np.ndarray, p: np.ndarray) -> tuple[float, str]:
     over the wheelsets), and which one ("" for a model without one, distance inf)."""
     found = [(math.inf, "")]
     if getattr(k, "contact", "tread") == "flange":
-        delta = p[k.param_names.index("delta")]
-        ys = np.array([x[i] for i, name in enumerate(k.state_names[:k.n_coords])
-                       if name.startswith("y_w")])
-        found.append((float(np.min(np.abs(np.abs(ys) - delta))) / delta,
+        from railhunt.analysis import Workspace, flange_gap
+        found.append((flange_gap(Workspace(k), x, p),
                       "the flange contact boundary |y| = delta, where the flange force's "
                       "derivative jumps"))
     found.append(_creep_smoothness(k, x, p))

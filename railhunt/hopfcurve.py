@@ -188,10 +188,6 @@ def _probes(tr, result: CriticalResult) -> list[_Probe]:
             for v in sorted(picked)]
 
 
-#: interior points where a march step's Hermite cubic of the margin is examined
-DIP_SAMPLES = 16
-
-
 def _sample_dips(tr, ends) -> None:
     """Analyse the speed where the margin's Hermite cubic (its values and the march's
     exact derivatives at both ends of a step) comes closest to zero inside a step,
@@ -199,7 +195,7 @@ def _sample_dips(tr, ends) -> None:
     margin is far from zero, so an extremum of the margin (a probe) can lie between
     the speeds it analysed (fig9, 6-DOF at Ksx = 3.9e5: a real eigenvalue that turns
     into the fold of the next grid point peaks near 472 km/h, between two steps)."""
-    from railhunt.march import _hermite
+    from railhunt.march import DIP_SAMPLES, _hermite
     slopes = getattr(tr, "slopes", {})
     speeds = sorted(v for v in tr.margins if v in slopes)
     t = np.linspace(0.0, 1.0, DIP_SAMPLES + 2)[1:-1]

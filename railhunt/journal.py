@@ -38,12 +38,27 @@ PARTIAL = "results.partial.csv"
 
 def atomic_write(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` through a temporary file (never half a file)."""
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8", newline="") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    atomic_write_all([(path, text)])
+
+
+def atomic_write_all(files: list[tuple[Path, str]]) -> None:
+    """Write every ``(path, text)`` to a temporary file first, then move them all in
+    place: a failure while writing leaves none of them changed."""
+    tmps = []
+    try:
+        for path, text in files:
+            tmp = path.with_name(path.name + ".tmp")
+            tmps.append((tmp, path))
+            with open(tmp, "w", encoding="utf-8", newline="") as fh:
+                fh.write(text)
+                fh.flush()
+                os.fsync(fh.fileno())
+    except BaseException:
+        for tmp, _ in tmps:
+            tmp.unlink(missing_ok=True)
+        raise
+    for tmp, path in tmps:
+        os.replace(tmp, path)
 
 
 def csv_text(columns: list[str], rows) -> str:

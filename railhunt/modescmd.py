@@ -9,10 +9,9 @@ import argparse
 import csv
 import io
 import json
-import os
 from pathlib import Path
 
-from railhunt import cli, modes
+from railhunt import cli, journal, modes
 from railhunt.modes import (COLUMNS, DEFAULT_STEP, SHAPE_MODES, ModesResult, check_step,
                             conjugates, modes_at, shape_table)
 from railhunt.params import ParameterError, to_float
@@ -42,12 +41,6 @@ def _parser() -> argparse.ArgumentParser:
                          f"of the {SHAPE_MODES} least damped modes at this speed")
     ap.add_argument("--json", action="store_true", help=f"print DIR/{JSON_NAME} on stdout")
     return ap
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8", newline="")
-    os.replace(tmp, path)
 
 
 def csv_text(result: ModesResult) -> str:
@@ -134,7 +127,7 @@ def _run(args) -> int:
     doc["files"] = [str(p) for p in _output_paths(args)]
     if snap is not None:
         doc["shape"] = {"speed_kmh": shape, "modes": shape_table(result, snap)}
-    _atomic_write(args.out / CSV_NAME, csv_text(result))
+    journal.atomic_write(args.out / CSV_NAME, csv_text(result))
     if args.plot or snap is not None:
         from railhunt import modeplots
         if args.plot:
@@ -144,7 +137,7 @@ def _run(args) -> int:
         if snap is not None:
             modeplots.shape(args.out / SHAPE_PLOT, result, doc["shape"])
     text = json.dumps(doc, indent=1)
-    _atomic_write(args.out / JSON_NAME, text + "\n")
+    journal.atomic_write(args.out / JSON_NAME, text + "\n")
     if args.json:
         print(text)
     else:

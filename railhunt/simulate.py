@@ -14,13 +14,12 @@ import csv
 import io
 import json
 import math
-import os
 import time
 from pathlib import Path
 
 import numpy as np
 
-from railhunt import cli, integrate, kernels, ramp, timedomain
+from railhunt import cli, integrate, journal, kernels, ramp, timedomain
 from railhunt.params import ParameterError, to_float
 
 CSV_NAME, JSON_NAME, PLOT_NAME = "simulation.csv", "simulation.json", "lateral.png"
@@ -273,22 +272,6 @@ def summary(sim: timedomain.Simulation, doc: dict) -> str:
     return "\n".join(lines)
 
 
-def _atomic_pair(files: list[tuple[Path, str]]) -> None:
-    """Write every file to a temporary name first, then move them all in place."""
-    tmps = []
-    try:
-        for path, text in files:
-            tmp = path.with_name(path.name + ".tmp")
-            tmp.write_text(text, encoding="utf-8", newline="")
-            tmps.append((tmp, path))
-    except BaseException:
-        for tmp, _ in tmps:
-            tmp.unlink(missing_ok=True)
-        raise
-    for tmp, path in tmps:
-        os.replace(tmp, path)
-
-
 def _run(args) -> int:
     params = cli.parameters(args)
     lo, hi = cli.speed_range(args.speed_range)
@@ -345,7 +328,7 @@ def _run(args) -> int:
     text = cli.json_text(doc, indent=1)
     if args.plot:
         plot(out / PLOT_NAME, sim)
-    _atomic_pair([(out / CSV_NAME, csv_text(sim)), (out / JSON_NAME, text + "\n")])
+    journal.atomic_write_all([(out / CSV_NAME, csv_text(sim)), (out / JSON_NAME, text + "\n")])
     if args.json:
         print(text)
     else:
