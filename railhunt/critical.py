@@ -32,8 +32,9 @@ import numpy as np
 from scipy.optimize import brentq
 
 from railhunt import hopf, inputs, kernels, march
-from railhunt.analysis import (SATURATION_BETA, Equilibrium, EquilibriumError, NonFiniteError,
-                               Stability, Workspace, _flags, equilibrium, flags_at, flange_gap,
+from railhunt.analysis import (FLAG_FLANGE, FLAG_SATURATED, SATURATION_BETA, Equilibrium,
+                               EquilibriumError, NonFiniteError, Stability, Workspace,
+                               equilibrium, flags_at, flange_gap,
                                mode_shape, rightmost, stability_at)
 from railhunt.hopf import Crossing, Forms
 from railhunt.inputs import MIN_SPEED_KMH, SPEED_RANGE  # noqa: F401 (part of this API)
@@ -247,10 +248,53 @@ def flag_metric(flag: str, eq: Equilibrium, p: np.ndarray, ws: Workspace) -> flo
     return float(eq.beta.max(initial=0.0)) - SATURATION_BETA
 
 
+#: km/h: the flag's measure must change sign across this interval around the speed
+#: Newton's method gives, so that the answer is within it of the measure's root
+FLAG_CHECK = 0.8 * XTOL
+
+
+def newton_flag_onset(ws: Workspace, params: Parameters, flag: str, v0: float,
+                      x0: np.ndarray, lo: float, hi: float
+                      ) -> tuple[float, np.ndarray] | None:
+    """The speed in ``(lo, hi)`` where ``flag``'s measure (:func:`flag_metric`)
+    vanishes, by Newton's method in compiled code on the equilibrium and the measure of
+    the wheelset that raises the flag at the state ``x0`` (at ``v0`` km/h)
+    (:func:`railhunt.hopfsystem.flag_newton`), with the state there; None where it does
+    not converge to a speed inside ``(lo, hi)`` by ``FLAG_CHECK``, or the measure (over
+    every wheelset, on the equilibria ``FLAG_CHECK`` below and above, solved to the
+    search's tolerance by :func:`railhunt.hopfsystem.flag_check`) does not change sign
+    from below to above: then the caller's bracket decides."""
+    from railhunt import hopfsystem as hs
+    from railhunt.analysis import RESIDUAL_TOL
+    k = ws.k
+    p0 = params.vector(v0 * KMH)
+    x0 = np.ascontiguousarray(x0, dtype=float)
+    if flag == "flange":
+        i = int(ws.lateral[np.argmax(np.abs(x0[ws.lateral]))])
+        args = (hs.FLANGE, i, float(np.sign(x0[i]) or 1.0), float(p0[ws.delta_index]))
+    else:
+        k.beta(x0, p0, ws.b)
+        args = (hs.SATURATED, int(np.argmax(ws.b)), 1.0, 0.0)
+    kinds = ("residual", "jacobian", "beta")
+    x, V, status = hs.run(hs.flag_newton, k, kinds, x0, p0, *args, len(k.creep_names),
+                          hopf.MAX_ITER, hopf.SPEED_TOL)
+    v = V / KMH
+    if status != hs.OK or not lo < v - FLAG_CHECK < v + FLAG_CHECK < hi:
+        return None
+    below, above = hs.run(hs.flag_check, k, kinds, x, params.vector(v * KMH), args[0],
+                          ws.lateral.astype(np.int64), float(p0[ws.delta_index]),
+                          len(k.creep_names), FLAG_CHECK * KMH,
+                          RESIDUAL_TOL * float(p0[ws.g_index]))
+    if not below < 0 < above:
+        return None
+    return v, x
+
+
 def _flag_onsets(tr: _Tracer, lo: float) -> dict[str, float]:
-    """The speed where each flag is first raised along the branch, refined by Brent's
-    method to ``XTOL`` between the last speed solved without it and the first with it
-    (a flag raised at the lowest speed starts there)."""
+    """The speed where each flag is first raised along the branch, between the last
+    speed solved without it and the first with it (a flag raised at the lowest speed
+    starts there): by Newton's method on the flag's condition (:func:`newton_flag_onset`)
+    where it converges inside, else by Brent's method to ``XTOL``."""
     out = {}
     for flag, first in tr.first_flagged.items():
         below = [v for v in tr.speeds_solved() if v < first]
@@ -267,6 +311,12 @@ def _flag_onsets(tr: _Tracer, lo: float) -> dict[str, float]:
                 b = first - 2 * XTOL
                 if b <= a or metric(b) <= 0.0:
                     out[flag] = first
+                    continue
+            elif b - a > XTOL:
+                found = newton_flag_onset(tr.ws, tr.params, flag, b,
+                                          tr.equilibrium_at(b).x, a, b)
+                if found is not None:
+                    out[flag] = found[0]
                     continue
             out[flag] = brentq(metric, a, b, xtol=XTOL, rtol=1e-12) if b - a > XTOL else b
         except EquilibriumError:
@@ -362,7 +412,7 @@ def _march(ws: Workspace, params: Parameters, lo: float, hi: float, first: bool,
     cross = np.empty((march.MAX_CROSSINGS, march.CROSSING_COLS))
     info = np.empty(march.INFO_SIZE)
     tol, newton_tol = (BRACKET_TOL, NEWTON_TOL) if hopf_points else (XTOL, 0.0)
-    status = march.march(k.residual, k.jacobian, k.beta, P, n, float(P[ws.g_index]),
+    status = march.march(march.kernels(k), P, n, float(P[ws.g_index]),
                          float(lo), float(hi), bool(first), tol, newton_tol, ws.block_index,
                          ws.block_offsets, rec, rec_x, rec_beta, cross, info, ws.flange)
     if status == march.FAILED_START:
@@ -374,15 +424,20 @@ def _march(ws: Workspace, params: Parameters, lo: float, hi: float, first: bool,
         raise RuntimeError(f"the speed march did not finish at {lo}..{hi} km/h")
     records = []
     slopes = {}
-    for i in range(int(info[march.I_RECORDS])):
-        v, m, f, res, it = rec[i, :5]
+    count = int(info[march.I_RECORDS])
+    # the flags of every record at once (railhunt.analysis._flags, row by row)
+    xs, betas = rec_x[:count].copy(), rec_beta[:count].copy()
+    y_max = np.abs(xs[:, ws.lateral]).max(axis=1)
+    flange = y_max > P[ws.delta_index]
+    saturated = betas.max(axis=1) >= SATURATION_BETA if betas.shape[1] else flange & False
+    names = {(False, False): (), (True, False): (FLAG_FLANGE,),
+             (False, True): (FLAG_SATURATED,), (True, True): (FLAG_FLANGE, FLAG_SATURATED)}
+    for i, (v, m, f, res, it) in enumerate(rec[:count, :5].tolist()):
         if m == m:
-            slopes[float(v)] = float(rec[i, march.R_D])
-        x = rec_x[i].copy()
-        beta = rec_beta[i].copy()
-        flags, y_max = _flags(ws, x, P, beta)
-        records.append((float(v), Equilibrium(x, float(res), int(it), beta, flags, y_max),
-                        float(m), float(f)))
+            slopes[v] = float(rec[i, march.R_D])
+        flags = names[bool(flange[i]), bool(saturated[i])]
+        records.append((v, Equilibrium(xs[i], res, int(it), betas[i], flags,
+                                       float(y_max[i])), m, f))
     crossings = [(float(a), float(b), bool(up), int(r), float(est))
                  for a, b, up, r, est in cross[:int(info[march.I_CROSSINGS])]]
     lost = None

@@ -38,6 +38,9 @@ SINGULAR = 2        # the Newton matrix is singular (or not finite)
 NOT_CONVERGED = 3   # no convergence in the iterations allowed
 LEFT = 4            # the iterate left the valid region (V or w not positive)
 JORDAN = 5          # the adjoint eigenvector is orthogonal to q
+#: steps of inverse iteration for the fold's null vector: the ratio of the two smallest
+#: eigenvalues of J_qq can be 1/6 at the last equilibrium the march finds
+NULL_ITER = 30
 NO_ESTIMATE = 6     # no real eigenvector of J_qq nearest zero to start the fold from
 
 #: a pivot below this times the largest is a singular matrix (a double crossing, or a
@@ -733,26 +736,29 @@ def _step_coordinates(x, d, m):
 @register_jitable
 def _null_estimate(K):
     """The eigenvector of ``K`` for its eigenvalue nearest zero, by inverse iteration
-    from the vector of ones (unit length), where that eigenvalue is real and the
-    iteration has converged to it (``|K v - (v.K v) v| <= 1e-6 |K v|``, relative to the
-    size of ``K``); an empty vector otherwise (a complex pair nearest zero)."""
+    from the vector of ones (unit length, at most ``NULL_ITER`` steps), where that
+    eigenvalue is real and the iteration has converged to it (``|K v - (v.K v) v| <=
+    1e-6 |K v|``, relative to the size of ``K``); an empty vector otherwise (a complex
+    pair nearest zero)."""
     m = K.shape[0]
     lut, piv, info = lu_factor(K)
     if info != 0:
         return np.zeros(0)
     v = np.ones(m) / np.sqrt(m)
     Kv = np.empty(m)
-    for _ in range(6):
+    for it in range(NULL_ITER):
         v = lu_solve(lut, piv, v)
         v /= np.sqrt(np.sum(v * v))
-    _matvec(K, v, Kv)
-    lam = np.sum(v * Kv)
-    err = 0.0
-    for i in range(m):
-        err = max(err, abs(Kv[i] - lam * v[i]))
-    if not err <= 1e-6 * max(_max_abs(Kv), 1e-12 * _max_abs(K)):
-        return np.zeros(0)
-    return v
+        if it < 5:
+            continue
+        _matvec(K, v, Kv)
+        lam = np.sum(v * Kv)
+        err = 0.0
+        for i in range(m):
+            err = max(err, abs(Kv[i] - lam * v[i]))
+        if err <= 1e-6 * max(_max_abs(Kv), 1e-12 * _max_abs(K)):
+            return v
+    return np.zeros(0)
 
 
 def _fold_newton(kern, nl, x0, v0, p, max_iter, speed_tol):
