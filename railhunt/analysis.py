@@ -12,7 +12,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg.lapack import dgesv
 
 from railhunt.kernels import Kernels
 from railhunt.params import KMH
@@ -118,10 +117,6 @@ class Equilibrium:
     y_max: float
 
 
-def _scaled(f: np.ndarray, n: int, g: float) -> float:
-    return max(f[n:].max(), -f[n:].min()) / g
-
-
 def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
                 max_iter: int | None = None) -> Equilibrium:
     """Damped Newton solve of ``f(x) = 0`` with zero rates.
@@ -142,7 +137,12 @@ def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
     beyond it is so long (``Kr`` is some 40 times the tread's lateral stiffness) that
     even the shortest damped step overshoots into the stiff side. Then the step is
     taken to just past the first kink on its way, or from there on with the far
-    side's Jacobian (:func:`_kink_step`). Tread-contact models never take this path.
+    side's Jacobian (:func:`railhunt.march._kink_step`). Tread-contact models never
+    take this path.
+
+    The solver is compiled (:func:`railhunt.march.newton`, the march's own): each
+    Newton step solves ``J_qq dq = -f_acc`` and takes the longest of ``s = 1, 1/2, ...
+    MIN_STEP`` whose scaled residual is at most ``(1 - 1e-4 s)`` of the last.
 
     Args:
         ws: workspace of the model.
@@ -157,106 +157,25 @@ def equilibrium(ws: Workspace, p: np.ndarray, x0: np.ndarray | None = None,
         NonFiniteError: (an EquilibriumError) if the residual or the Jacobian is not
             finite (an overflow).
     """
+    from railhunt import march  # (march takes this module's tolerances)
     k = ws.k
-    n = k.n_coords
     if max_iter is None:
         max_iter = 40 if x0 is None else 10
-    g = p[ws.g_index]
     x = np.zeros(k.n_states) if x0 is None else np.array(x0, dtype=float)
-    x[n:] = 0.0
+    p = np.ascontiguousarray(p, dtype=float)
+    out, res, it = march.newton(march.kernels(k), x, p, k.n_coords, float(p[ws.g_index]),
+                                int(max_iter), ws.f, ws.J, ws.flange)
     speed_kmh = p[-1] / KMH
-    k.residual(x, p, ws.f)
-    res = _scaled(ws.f, n, g)
-    if not np.isfinite(res):
+    if out == march.NONFINITE_RESIDUAL:
         raise NonFiniteError(speed_kmh, "residual")
-    for it in range(max_iter + 1):
-        converged = res <= RESIDUAL_TOL
-        if not converged:
-            k.jacobian(x, p, ws.J)
-            A = ws.J[n:, :n]
-            # |J| |q| is non-finite exactly when a Jacobian entry is (inf * 0 is NaN)
-            with np.errstate(invalid="ignore", over="ignore"):  # told below, as one error
-                terms = float((np.abs(A) @ np.abs(x[:n])).max(initial=0.0)) / g
-            if not math.isfinite(terms):
-                raise NonFiniteError(speed_kmh, "Jacobian")
-            converged = res <= RELATIVE_TOL * terms
-        if converged:
-            k.beta(x, p, ws.b)
-            return _finish(ws, x, p, res, it, ws.b.copy())
-        if it == max_iter:
-            break
-        # LAPACK's gesv directly: numpy.linalg.solve costs more in overhead than in work
-        _, _, dq, info = dgesv(A, -ws.f[n:])
-        if info != 0 or not np.all(np.isfinite(dq)):
-            break
-        trial = x.copy()
-        new = _line_search(ws, p, x, dq, trial, res)
-        if new is None and k.contact == "flange":
-            new = _kink_step(ws, x, p, dq, trial, res)
-        if new is None:
-            k.beta(x, p, ws.b)
-            raise EquilibriumError(speed_kmh, res, float(ws.b.max(initial=0.0)),
-                                   "the line search found no descent")
-        x, res = trial, new
+    if out == march.NONFINITE_JACOBIAN:
+        raise NonFiniteError(speed_kmh, "Jacobian")
     k.beta(x, p, ws.b)
-    raise EquilibriumError(speed_kmh, res, float(ws.b.max(initial=0.0)),
-                           f"Newton did not converge in {max_iter} iterations")
-
-
-def _line_search(ws: Workspace, p, x, dq, trial, res: float) -> float | None:
-    """The longest of the steps ``x + s dq``, ``s = 1, 1/2, ... MIN_STEP``, whose scaled
-    residual is at most ``(1 - 1e-4 s) res``: written into ``trial``, its residual
-    returned (None if none descends)."""
-    n = ws.k.n_coords
-    step = 1.0
-    while step >= MIN_STEP:
-        trial[:n] = x[:n] + step * dq
-        ws.k.residual(trial, p, ws.f)
-        new = _scaled(ws.f, n, p[ws.g_index])
-        if np.isfinite(new) and new <= (1.0 - 1e-4 * step) * res:
-            return new
-        step *= 0.5
-    return None
-
-
-def _kink_step(ws: Workspace, x, p, dq, trial, res) -> float | None:
-    """A step across the first flange kink ``|y| = delta`` that ``dq`` meets within its
-    length, written into ``trial``, with its scaled residual returned if it descends
-    (None if ``dq`` meets no kink or neither candidate descends).
-
-    The candidates: the point ``x_k`` just past the kink along ``dq``; else the damped
-    Newton step from ``x_k`` with the Jacobian there, the far side's (the near side's
-    Jacobian is close to singular where its branch would fold beyond the boundary, so
-    its step says little about the far side)."""
-    k, n = ws.k, ws.k.n_coords
-    y, dy = x[ws.lateral], dq[ws.lateral]
-    delta = p[ws.delta_index]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        fractions = np.concatenate([(delta - y) / dy, (-delta - y) / dy])
-    # 0 included: a state on the boundary itself belongs to the inside
-    fractions = fractions[np.isfinite(fractions) & (fractions >= 0.0) & (fractions < 1.0)]
-    if not fractions.size:
-        return None
-    step = float(fractions.min()) * (1.0 + 1e-9)
-    g = p[ws.g_index]
-    x_k = x.copy()
-    x_k[:n] = x[:n] + step * dq
-    # a wheelset on its way out that the step leaves on the boundary: strictly past it
-    y_k = x_k[ws.lateral]
-    leaving = (np.abs(y_k) >= delta * (1.0 - 1e-9)) & (y_k * dy > 0.0)
-    x_k[ws.lateral[leaving]] = np.sign(y_k[leaving]) * np.maximum(np.abs(y_k[leaving]),
-                                                                  delta * (1.0 + 1e-9))
-    k.residual(x_k, p, ws.f)
-    new = _scaled(ws.f, n, g)
-    if np.isfinite(new) and new <= (1.0 - 1e-4 * step) * res:
-        trial[:] = x_k
-        return new
-    k.jacobian(x_k, p, ws.J)
-    _, _, dq_k, info = dgesv(ws.J[n:, :n], -ws.f[n:])
-    if info != 0 or not np.all(np.isfinite(dq_k)):
-        return None
-    trial[:] = x_k
-    return _line_search(ws, p, x_k, dq_k, trial, res)
+    if out == march.CONVERGED:
+        return _finish(ws, x, p, res, it, ws.b.copy())
+    reason = ("the line search found no descent" if out == march.NO_DESCENT
+              else f"Newton did not converge in {max_iter} iterations")
+    raise EquilibriumError(speed_kmh, res, float(ws.b.max(initial=0.0)), reason)
 
 
 def _finish(ws: Workspace, x, p, res, it, beta) -> Equilibrium:

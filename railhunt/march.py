@@ -38,8 +38,9 @@ The guard against missed crossings (the step from a point with margin ``m``, its
 4. the step shrinks where the tangent predictor misses the equilibrium by more than
    ``PREDICTOR_TOL`` (relative), as it does approaching a fold.
 
-Kernels are passed as first-class functions (:mod:`railhunt.compiled`), so the march
-compiles once per machine and serves every generated module.
+The entry points take the kernels as their compiled addresses (:func:`kernels`), so the
+march compiles once per machine, serves every generated module and costs nothing to
+call from Python beyond its work.
 """
 
 from __future__ import annotations
@@ -51,9 +52,25 @@ import numpy as np
 from numba import njit, types
 from numba.np.linalg import _dummy_liveness_func
 
-# the equilibrium's tolerances are those of the Python solver, which the other analyses use
+# the equilibrium's tolerances, stated with railhunt.analysis.equilibrium
 from railhunt.analysis import MIN_STEP, RELATIVE_TOL, RESIDUAL_TOL
-from railhunt.compiled import F8M, F8V, JACOBIAN, RESIDUAL
+from railhunt.compiled import F8M, F8V
+# the kernels arrive as their compiled addresses and are cast to function types in
+# compiled code (hopfsystem's casts: a dispatcher argument costs some 45 us per kernel
+# and call in unboxing, the whole work of a converged Newton solve). numba's cache checks
+# only this file: the casts are fixed code, but if they change, clear the cache.
+from railhunt.hopfsystem import _beta, _jacobian, _residual, kernels_of
+
+
+I8V = types.int64[::1]
+#: the kernels the entry points take (:func:`kernels`)
+KINDS = ("residual", "jacobian", "beta")
+
+
+def kernels(k):
+    """The kernels of ``k`` (:class:`railhunt.kernels.Kernels`) as this module's entry
+    points take them: an int64 array of their compiled addresses (found once per model)."""
+    return kernels_of(k, KINDS)
 
 
 # the outcome of newton()
@@ -212,8 +229,8 @@ def _on_first_call(signature):
 @njit(cache=True)
 def _newton(residual, jacobian, x, p, n, g, max_iter, f, J, flange):
     """Damped Newton solve of ``f(x) = 0`` over the coordinates ``x[:n]`` (rates zero),
-    in place: the steps of :func:`railhunt.analysis.equilibrium` (its convergence test,
-    line search, flange kink step and failures), compiled for the march. ``flange`` is
+    in place, as :func:`railhunt.analysis.equilibrium` states it (its convergence test,
+    line search, flange kink step and failures): the one equilibrium solver. ``flange`` is
     empty for tread contact, else the index of ``delta`` in ``p`` followed by the
     wheelsets' lateral coordinates (``railhunt.analysis.Workspace.flange``).
 
@@ -282,9 +299,12 @@ def _newton(residual, jacobian, x, p, n, g, max_iter, f, J, flange):
 @njit(cache=True)
 def _kink_step(residual, jacobian, x, p, n, g, dq, trial, res, f, J, flange, A, piv):
     """A step across the first flange kink ``|y| = delta`` that ``dq`` meets within its
-    length (:func:`railhunt.analysis._kink_step`, compiled): the point just past the
-    kink, else the damped Newton step from there with the far side's Jacobian. Written
-    into ``trial``; its scaled residual returned, or -1 where neither descends."""
+    length: the point just past the kink (a wheelset on its way out that the step leaves
+    on the boundary put strictly past it), else the damped Newton step from there with
+    the Jacobian there, the far side's (the near side's Jacobian is close to singular
+    where its branch would fold beyond the boundary, so its step says little about the
+    far side). Written into ``trial``; its scaled residual returned, or -1 where ``dq``
+    meets no kink or neither candidate descends."""
     delta = p[flange[0]]
     frac = np.inf
     for j in range(1, flange.size):
@@ -490,10 +510,11 @@ def _workspace(N, offsets):
 
 
 @_on_first_call(types.Tuple((types.int64, types.complex128, types.complex128))(
-    RESIDUAL, JACOBIAN, F8V, F8V, types.int64, types.int64[::1], types.int64[::1], F8V))
-def rightmost(residual, jacobian, x, p, n, blocks, offsets, xdot):
+    I8V, F8V, F8V, types.int64, I8V, I8V, F8V))
+def rightmost(kern, x, p, n, blocks, offsets, xdot):
     """The rightmost eigenvalue at the equilibrium ``x`` (upper half plane) and its
     derivative in speed along the branch (per m/s); ``xdot`` gets ``dx/dV``."""
+    residual, jacobian = _residual(kern), _jacobian(kern)
     ws = _workspace(x.size, offsets)
     return _analyse(residual, jacobian, x, p, n, blocks, offsets, ws[4], ws[5], ws[1], xdot,
                     ws[0], ws[2], ws[3])
@@ -736,16 +757,15 @@ def _bracket(residual, jacobian, beta, p, n, g, blocks, offsets, ws, rec, rec_x,
 
 
 MARCH_SIGNATURE = types.int64(
-    RESIDUAL, JACOBIAN, RESIDUAL, F8V, types.int64, types.float64, types.float64,
-    types.float64, types.boolean, types.float64, types.float64, types.int64[::1],
-    types.int64[::1], F8M, F8M, F8M, F8M, F8V, types.int64[::1])
+    I8V, F8V, types.int64, types.float64, types.float64, types.float64, types.boolean,
+    types.float64, types.float64, I8V, I8V, F8M, F8M, F8M, F8M, F8V, I8V)
 
 
 @_on_first_call(MARCH_SIGNATURE)
-def march(residual, jacobian, beta, P, n, g, lo, hi, first, tol, newton_tol, blocks,
-          offsets, rec, rec_x, rec_beta, cross, info, flange):
-    """March from ``lo`` to ``hi`` km/h (the kernel parameters ``P``, speed last, are
-    not changed). Each accepted step's end is an equilibrium with its rightmost
+def march(kern, P, n, g, lo, hi, first, tol, newton_tol, blocks, offsets, rec, rec_x,
+          rec_beta, cross, info, flange):
+    """March from ``lo`` to ``hi`` km/h with the kernels ``kern`` (:func:`kernels`; the
+    kernel parameters ``P``, speed last, are not changed). Each accepted step's end is an equilibrium with its rightmost
     eigenvalue; each sign change of the margin is narrowed to a bracket of at most
     ``tol`` km/h, or until the margin's Newton step at the best point is within
     ``newton_tol`` km/h. With ``first`` the march stops at the first crossing to
@@ -762,6 +782,7 @@ def march(residual, jacobian, beta, P, n, g, lo, hi, first, tol, newton_tol, blo
         equilibrium, to ``LOSS_TOL``), ``FAILED_START`` (no equilibrium at ``lo``),
         ``NONFINITE`` (a kernel overflowed) or ``TOO_LONG`` (out of records).
     """
+    residual, jacobian, beta = _residual(kern), _jacobian(kern), _beta(kern)
     N = rec_x.shape[1]
     ws = _workspace(N, offsets)
     p = np.empty(P.size)
@@ -904,14 +925,15 @@ def march(residual, jacobian, beta, P, n, g, lo, hi, first, tol, newton_tol, blo
     return DONE
 
 
-@_on_first_call(types.int64(RESIDUAL, JACOBIAN, F8V, types.int64, types.float64, F8V,
-                            types.int64[::1], types.int64[::1], F8V, types.int64[::1]))
-def margins(residual, jacobian, P, n, g, speeds, blocks, offsets, out, flange):
+@_on_first_call(types.int64(I8V, F8V, types.int64, types.float64, F8V, I8V, I8V, F8V,
+                            I8V))
+def margins(kern, P, n, g, speeds, blocks, offsets, out, flange):
     """The margin (largest real part of the eigenvalues) at each of ``speeds`` (km/h,
     ascending), each equilibrium continued from the one before (a cold start at the
     first): a dense scan at compiled speed, the reference the tests compare the search
     with. Returns how many speeds were analysed before the first without an
     equilibrium (or a non-finite kernel)."""
+    residual, jacobian = _residual(kern), _jacobian(kern)
     N = 2 * n
     nbk = offsets.size - 1
     size = 0
@@ -946,9 +968,9 @@ def margins(residual, jacobian, P, n, g, speeds, blocks, offsets, out, flange):
     return speeds.size
 
 
-#: :func:`_newton` as an entry point from Python (the search calls it compiled, inside
-#: :func:`march`)
-newton = _on_first_call(types.Tuple((types.int64, types.float64, types.int64))(
-    RESIDUAL, JACOBIAN, F8V, F8V, types.int64, types.float64, types.int64, F8V, F8M,
-    types.int64[::1]))(
-    _newton.py_func)
+@_on_first_call(types.Tuple((types.int64, types.float64, types.int64))(
+    I8V, F8V, F8V, types.int64, types.float64, types.int64, F8V, F8M, I8V))
+def newton(kern, x, p, n, g, max_iter, f, J, flange):
+    """:func:`_newton` with the kernels ``kern`` (:func:`kernels`): the equilibrium
+    solver of :func:`railhunt.analysis.equilibrium`, and of the march inside it."""
+    return _newton(_residual(kern), _jacobian(kern), x, p, n, g, max_iter, f, J, flange)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from railhunt import critical, forms, kernels, march
-from railhunt.analysis import Workspace, equilibrium, rightmost
+from railhunt.analysis import RESIDUAL_TOL, Workspace, equilibrium, rightmost
 from railhunt.params import KMH, Parameters
 
 
@@ -17,19 +17,43 @@ def _model(dof, creep):
     return ws, ws.k
 
 
+def _plain_newton(k, p, x):
+    """Undamped Newton with numpy's solver from ``x`` (rates zero), to round-off: an
+    independent reference for the compiled, damped solver."""
+    n = k.n_coords
+    x = x.copy()
+    x[n:] = 0.0
+    f, J = np.empty(k.n_states), np.empty((k.n_states,) * 2)
+    for _ in range(60):
+        k.residual(x, p, f)
+        k.jacobian(x, p, J)
+        dq = np.linalg.solve(J[n:, :n], -f[n:])
+        x[:n] += dq
+        if np.max(np.abs(dq)) <= 1e-15 * max(1.0, np.max(np.abs(x[:n]))):
+            break
+    return x
+
+
 @pytest.mark.parametrize("dof,creep", [(6, "nonlinear"), (20, "nonlinear"), (14, "linear")])
 def test_compiled_newton_is_the_equilibrium_solver(dof, creep):
-    """march.newton takes the same steps as analysis.equilibrium: the same state."""
+    """analysis.equilibrium is march.newton: from rest both give the same state in the
+    same iterations, a root of the accelerations to the tolerance, the one plain
+    undamped Newton (numpy's solver) polishes it to."""
     ws, k = _model(dof, creep)
     for v in (50.0, 250.0, 380.0):
         p = np.ascontiguousarray(Parameters().vector(v * KMH))
         eq = equilibrium(ws, p)
         x = np.zeros(k.n_states)
-        out, res, it = march.newton(k.residual, k.jacobian, x, p, k.n_coords, 9.81, 40,
+        out, res, it = march.newton(march.kernels(k), x, p, k.n_coords, 9.81, 40,
                                     np.empty(k.n_states), np.empty((k.n_states,) * 2),
                                     ws.flange)
-        assert out == march.CONVERGED and it == eq.iterations
-        np.testing.assert_allclose(x, eq.x, rtol=1e-12, atol=1e-16)  # own LU: round-off
+        assert out == march.CONVERGED and it == eq.iterations and it >= 1
+        np.testing.assert_array_equal(x, eq.x)
+        f = np.empty(k.n_states)
+        k.residual(x, p, f)
+        assert np.max(np.abs(f[k.n_coords:])) <= RESIDUAL_TOL * 9.81
+        assert not np.any(x[k.n_coords:])  # rates zero
+        np.testing.assert_allclose(x, _plain_newton(k, p, x), rtol=1e-7, atol=1e-12)
 
 
 @pytest.mark.parametrize("v", [200.0, 353.0, 420.0])
@@ -42,7 +66,7 @@ def test_eigenvalue_derivative_is_the_exact_one(v):
     p = np.ascontiguousarray(Parameters().vector(v * KMH))
     x = equilibrium(ws, p).x
     xdot = np.empty(n)
-    status, lam, dlam = march.rightmost(k.residual, k.jacobian, x, p, k.n_coords,
+    status, lam, dlam = march.rightmost(march.kernels(k), x, p, k.n_coords,
                                         ws.block_index, ws.block_offsets, xdot)
     assert status == march.OK
     assert lam.real == pytest.approx(rightmost(ws, equilibrium(ws, p), p)[0], abs=1e-12)
@@ -119,21 +143,21 @@ def test_first_on_the_command_line(capsys):
 
 
 @pytest.mark.parametrize("dof,v", [(6, 250.0), (6, 300.0), (20, 250.0)])
-def test_compiled_newton_crosses_flange_kinks_as_the_python_solver(dof, v):
+def test_compiled_newton_crosses_flange_kinks(dof, v):
     """With flange contact on a 1000 m curve the equilibrium lies beyond the clearance:
-    from rest both solvers reach it with the kink step (analysis._kink_step and its
-    compiled copy in march), in the same iterations, to the same state."""
+    from rest the solver reaches it with the kink step (march._kink_step), a root of
+    the accelerations that plain Newton from there keeps; without the kink step (the
+    flange layout left out) the same solve fails."""
     ws = Workspace(kernels.load(dof, "nonlinear", contact="flange"))
     k = ws.k
     p = np.ascontiguousarray(Parameters({"R": 1000.0}).vector(v * KMH))
     eq = equilibrium(ws, p)
     assert eq.y_max > p[ws.delta_index]  # beyond the clearance: a kink was crossed
-    x = np.zeros(k.n_states)
-    out, res, it = march.newton(k.residual, k.jacobian, x, p, k.n_coords, 9.81, 40,
-                                np.empty(k.n_states), np.empty((k.n_states,) * 2), ws.flange)
-    assert out == march.CONVERGED and it == eq.iterations
-    np.testing.assert_allclose(x, eq.x, rtol=1e-10, atol=1e-14)
+    f = np.empty(k.n_states)
+    k.residual(eq.x, p, f)
+    assert np.max(np.abs(f[k.n_coords:])) <= RESIDUAL_TOL * 9.81
+    np.testing.assert_allclose(eq.x, _plain_newton(k, p, eq.x), rtol=1e-7, atol=1e-12)
     tread = np.zeros(k.n_states)  # without the kink step the compiled solve fails
-    assert march.newton(k.residual, k.jacobian, tread, p, k.n_coords, 9.81, 40,
+    assert march.newton(march.kernels(k), tread, p, k.n_coords, 9.81, 40,
                         np.empty(k.n_states), np.empty((k.n_states,) * 2),
                         np.empty(0, dtype=np.int64))[0] != march.CONVERGED

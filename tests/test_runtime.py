@@ -218,7 +218,7 @@ def _dense_compiled(dof, creep, params):
     P = np.ascontiguousarray(Parameters(params).vector(10.0 * KMH))
     speeds = np.arange(10.0, 701.0, 1.0)
     m = np.empty(speeds.size)
-    count = march.margins(ws.k.residual, ws.k.jacobian, P, ws.k.n_coords, float(P[ws.g_index]),
+    count = march.margins(march.kernels(ws.k), P, ws.k.n_coords, float(P[ws.g_index]),
                           speeds, ws.block_index, ws.block_offsets, m, ws.flange)
     if count == 0:
         return None, None
