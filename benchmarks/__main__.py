@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import REPO, alternating_us, machine, run_python
+from benchmarks.common import REPO, alternating_us, machine, python_output, run_python
 from benchmarks.distributed import bench_distributed
 from benchmarks.bifurcation import bench_bifurcation
 from benchmarks.flange_cycles import bench_flange_bifurcation
@@ -200,6 +200,21 @@ def bench_sweep(rep: Report, quick: bool) -> None:
             rep.add(f"sweep_default_warm_jobs{jobs}_s", t, "s", f"{points} points"
                     + (" (target <= 0.6)" if jobs == 1 else ""))
             rep.add(f"sweep_points_per_s_jobs{jobs}", points / t, "points/s")
+        # the same sweep in a process that has run it once (kernels loaded, nothing
+        # compiled): the search's cost at scale, without Python's start and the imports
+        argv = case + ["--quiet", "--jobs", "1"]
+        code = ("import sys, time; from railhunt.sweep import main\n"
+                f"main({argv!r} + ['--out', {str(out) + '-a'!r}])\n"
+                "t = time.perf_counter()\n"
+                f"main({argv!r} + ['--out', {str(out) + '-b'!r}])\n"
+                "print('SWEEP', time.perf_counter() - t)\n")
+        inproc = float(python_output(code, env).split("SWEEP")[-1])
+        rep.add("sweep_default_in_process_s", inproc, "s",
+                f"{points} points, --jobs 1, in a process that ran it once "
+                "(target <= 0.6)")
+        start = run_python("import railhunt.sweep, railhunt.critical", env)
+        rep.add("sweep_start_s", start, "s", "Python's start and railhunt's imports, which "
+                "every fresh sweep pays before its first point")
 
 
 def markdown(doc: dict) -> str:

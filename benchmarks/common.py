@@ -37,6 +37,13 @@ def run_python(code: str, env_extra: dict | None = None) -> float:
     return time.perf_counter() - t
 
 
+def python_output(code: str, env_extra: dict | None = None) -> str:
+    """What ``python -c code`` prints in a fresh process."""
+    env = dict(os.environ, **(env_extra or {}))
+    return subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO, env=env,
+                          stdout=subprocess.PIPE, text=True).stdout
+
+
 def machine() -> dict:
     return {
         "python": platform.python_version(),
