@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 from scipy.linalg.lapack import dgesv
@@ -303,8 +304,16 @@ def coordinate_kind(coord: str) -> str:
 
 def coordinate_inertia(coords, param_names, p: np.ndarray) -> np.ndarray:
     """The mass or inertia of each coordinate (kg or kg m^2), from the parameter vector."""
+    return np.asarray(p, dtype=float)[_inertia_index(tuple(coords), tuple(param_names))]
+
+
+@lru_cache(maxsize=64)
+def _inertia_index(coords: tuple[str, ...], param_names: tuple[str, ...]) -> np.ndarray:
+    """The index in the parameter vector of each coordinate's mass or inertia (looked
+    up once per model: a continued sweep point labels its modes in microseconds)."""
     names = list(param_names)
-    return np.array([p[names.index(INERTIA[coordinate_kind(c)])] for c in coords])
+    return np.array([names.index(INERTIA[coordinate_kind(c)]) for c in coords],
+                    dtype=np.int64)
 
 
 def mode_shape(k: Kernels, p: np.ndarray, vector: np.ndarray) -> tuple[tuple[str, ...], str]:
@@ -319,9 +328,14 @@ def mode_shape(k: Kernels, p: np.ndarray, vector: np.ndarray) -> tuple[tuple[str
     order = np.argsort(-ranked, kind="stable")
     mode = tuple(names[j] for j in order if energy[j] >= 0.1 * energy[order[0]])[:4]
     share: dict[str, float] = {}
-    for j, name in enumerate(names):
-        share[body_of(name)] = share.get(body_of(name), 0.0) + energy[j]
+    for j, body in enumerate(_bodies(tuple(names))):
+        share[body] = share.get(body, 0.0) + energy[j]
     return mode, mode_label(share)
+
+
+@lru_cache(maxsize=64)
+def _bodies(coords: tuple[str, ...]) -> tuple[str, ...]:
+    return tuple(body_of(c) for c in coords)
 
 
 def body_of(coord: str) -> str:

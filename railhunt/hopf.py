@@ -570,15 +570,20 @@ def analyse(k, p: np.ndarray, x: np.ndarray, lam: complex, bracket_kmh: float) -
 def next_eigenvalue(point: HopfPoint) -> float:
     """The largest real part of the eigenvalues at a Hopf point other than its pair
     (from the diagonal blocks of the Jacobian's block-triangular form, where the
-    kernels give them): negative where the pair is the rightmost, so that the Hopf
-    point is where the margin (the largest real part) crosses zero."""
-    A = point.forms.J(point.x)
-    blocks = getattr(point.forms.k, "blocks", ()) or (np.arange(len(A)),)
-    lam = np.concatenate([np.linalg.eigvals(A[np.ix_(b, b)]) for b in blocks])
-    pair = [int(np.argmin(np.abs(lam - 1j * point.omega))),
-            int(np.argmin(np.abs(lam + 1j * point.omega)))]
-    rest = np.delete(lam.real, pair)
-    return float(rest.max()) if rest.size else -math.inf
+    kernels give them; compiled: :func:`railhunt.hopfsystem.next_eigenvalue`):
+    negative where the pair is the rightmost, so that the Hopf point is where the
+    margin (the largest real part) crosses zero."""
+    F = point.forms
+    n = len(point.x)
+    blocks = getattr(F.k, "blocks", ()) or (np.arange(n),)
+    index = np.ascontiguousarray(np.concatenate(blocks), dtype=np.int64)
+    offsets = np.cumsum([0] + [len(b) for b in blocks], dtype=np.int64)
+    value, status = hs.run(hs.next_eigenvalue, F.k, ("jacobian",),
+                           np.ascontiguousarray(point.x, dtype=float), F.p,
+                           float(point.omega), index, offsets)
+    if status != hs.OK:
+        raise HopfError("the Jacobian or its eigenvalues at the Hopf point are not finite")
+    return float(value)
 
 
 def crossing_at(point: HopfPoint) -> Crossing:

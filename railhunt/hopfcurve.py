@@ -47,7 +47,7 @@ from scipy.optimize import brentq
 from railhunt import hopf, kernels
 from railhunt import hopfsystem as hs
 from railhunt.analysis import (RESIDUAL_TOL, EquilibriumError, Workspace, equilibrium,
-                               flags_at, flange_gap, rightmost)
+                               flags_at, flange_gap)
 from railhunt.critical import XTOL, beta_max, flag_metric, onset_interval, traced_search
 from railhunt.fold import FoldError, fold_point
 from railhunt.hopf import Forms, HopfError, HopfPoint
@@ -206,7 +206,7 @@ def _sample_dips(tr, ends) -> None:
         if (ma > 0) != (mb > 0):
             continue
         w = b - a
-        cubic = np.array([_hermite(s, ma, slopes[a], mb, slopes[b], w) for s in t])
+        cubic = _hermite(t, ma, slopes[a], mb, slopes[b], w)
         i = int(np.argmin(np.abs(cubic)))
         if abs(cubic[i]) < min(abs(ma), abs(mb)) and 0 < i < len(t) - 1:
             try:
@@ -238,8 +238,12 @@ def _continue(ws: Workspace, st: _State, params: Parameters, name: str,
         fold = (v_fold, x_fold)
         top = v_fold
     else:
-        eq = equilibrium(ws, params.vector(hi * KMH), st.top_x)
-        top_x, top = eq.x, hi
+        top_probe = _probe_at(ws, params, hi, st.top_x)
+        top_x, top = top_probe.x, hi
+        for pr in st.probes:  # watched first (the cheapest): an interval opening at the top
+            if pr.speed_kmh == hi:
+                _watch(pr.margin, top_probe.margin, f"the margin near {hi:.2f} km/h",
+                       trend=False)
 
     # the crossings, on their Hopf curves
     crossings = []
@@ -249,7 +253,8 @@ def _continue(ws: Workspace, st: _State, params: Parameters, name: str,
         if not last < new.speed_kmh < top:
             raise Fallback("a crossing left the speed range or changed order")
         r2_new = hopf.next_eigenvalue(new)
-        _watch(r2, r2_new, f"the next eigenvalue at the crossing at {new.speed_kmh:.2f} km/h")
+        _watch(r2, r2_new, f"the next eigenvalue at the crossing at {new.speed_kmh:.2f} km/h",
+               trend=False)
         crossings.append((new, up, r2_new))
         last = new.speed_kmh
 
@@ -258,18 +263,20 @@ def _continue(ws: Workspace, st: _State, params: Parameters, name: str,
     for pr in st.probes:
         if pr.speed_kmh > top:
             raise Fallback(f"the branch now ends below the probe at {pr.speed_kmh:.2f} km/h")
-        p = params.vector(pr.speed_kmh * KMH)
-        eq = equilibrium(ws, p, pr.x)
-        if pr.speed_kmh == lo and eq.flags:
+        if fold is None and pr.speed_kmh == hi:
+            probe = top_probe
+        else:
+            probe = _probe_at(ws, params, pr.speed_kmh, pr.x)
+        probe.interior = pr.interior
+        if pr.speed_kmh == lo and flags_at(ws, probe.x, params.vector(lo * KMH)):
             raise Fallback("a flag is raised at the lowest speed")
-        m = rightmost(ws, eq, p)[0]
-        probe = _Probe(pr.speed_kmh, eq.x, m)
         if pr.interior:  # followed within its stretch between the crossings
             below = [c.speed_kmh for c, _, _ in crossings if c.speed_kmh < pr.speed_kmh]
             above = [c.speed_kmh for c, _, _ in crossings if c.speed_kmh > pr.speed_kmh]
             probe = _relocate(ws, params, probe, max(below, default=lo),
                               min(above, default=top))
-        _watch(pr.margin, probe.margin, f"the margin near {pr.speed_kmh:.2f} km/h")
+        _watch(pr.margin, probe.margin, f"the margin near {pr.speed_kmh:.2f} km/h",
+               trend=pr.interior)
         probes.append(probe)
 
     # the flags' first speeds
@@ -277,15 +284,20 @@ def _continue(ws: Workspace, st: _State, params: Parameters, name: str,
     for flag, (v0, x0) in st.flags.items():
         if st.fold is not None and v0 == st.fold[0]:
             # raised at the fold only (as the search tells it): still so?
-            b = top - 2 * XTOL
-            p = params.vector(b * KMH)
-            eq = equilibrium(ws, p, x0)
-            if flag_metric(flag, eq, p, ws) > 0 or flag not in flags_at(
-                    ws, fold[1], params.vector(top * KMH)):
+            at_fold = _at_fold_only(ws, params, flag, x0, top, fold)
+            if at_fold is None:
                 raise Fallback(f"the {flag} flag is no longer raised at the fold only")
-            flags[flag] = (top, eq.x)
+            flags[flag] = at_fold
             continue
-        flags[flag] = _flag_onset(ws, params, flag, v0, x0, lo, top)
+        try:
+            flags[flag] = _flag_onset(ws, params, flag, v0, x0, lo, top)
+        except Fallback:
+            # not raised up to 2 XTOL below the fold: raised there only, or not at all
+            at_fold = None if fold is None else _at_fold_only(ws, params, flag, x0, top,
+                                                                fold)
+            if at_fold is None:
+                raise
+            flags[flag] = at_fold
     # a flag at the top of the branch, or at a crossing, that is not followed
     top_p = params.vector(top * KMH)
     raised = set(flags_at(ws, fold[1] if fold else top_x, top_p))
@@ -294,6 +306,24 @@ def _continue(ws: Workspace, st: _State, params: Parameters, name: str,
 
     result = _result(ws, st.result, params, crossings, fold, flags, beta_max)
     return result, _State(params, result, crossings, probes, fold, top_x, flags)
+
+
+def _at_fold_only(ws: Workspace, params: Parameters, flag: str, x0: np.ndarray,
+                  top: float, fold) -> tuple[float, np.ndarray] | None:
+    """``(fold speed, state 2 XTOL below it)`` where ``flag`` is raised at the fold
+    ``fold`` (speed ``top``) but not 2 XTOL below it (the search then reports the fold,
+    or a speed less than 2 XTOL below it that its records bracket: the same to 0.01
+    km/h; ``critical._flag_onsets``); otherwise None."""
+    b = top - 2 * XTOL
+    p = params.vector(b * KMH)
+    try:
+        eq = equilibrium(ws, p, x0)
+    except EquilibriumError:
+        return None
+    if flag_metric(flag, eq, p, ws) > 0 or flag not in flags_at(
+            ws, fold[1], params.vector(top * KMH)):
+        return None
+    return top, eq.x
 
 
 #: km/h: the half width of the three speeds that follow an extremum of the margin
@@ -313,9 +343,7 @@ def _relocate(ws: Workspace, params: Parameters, probe: _Probe, lo: float, top: 
     h = PROBE_STEP
 
     def at(u: float, x: np.ndarray) -> _Probe:
-        p = params.vector(u * KMH)
-        eq = equilibrium(ws, p, x)
-        return _Probe(u, eq.x, rightmost(ws, eq, p)[0])
+        return _probe_at(ws, params, u, x)
 
     if probe.speed_kmh - h <= lo or probe.speed_kmh + h >= top:
         return probe  # too near a crossing or an end to follow: watched where it is
@@ -348,11 +376,27 @@ def _relocate(ws: Workspace, params: Parameters, probe: _Probe, lo: float, top: 
                                                                   probe.margin))
 
 
-def _watch(before: float, now: float, what: str) -> None:
-    """Fall back where a margin changed sign, came within ``BAND`` of zero, or moved
-    towards zero by more than ``TREND`` of its distance from it."""
-    if (now > 0) != (before > 0) or abs(now) < BAND or abs(before) - abs(now) > TREND * abs(
-            before):
+def _probe_at(ws: Workspace, params: Parameters, v: float, x0: np.ndarray) -> _Probe:
+    """The equilibrium at ``v`` km/h continued from ``x0`` and its margin, in one
+    compiled call (:func:`railhunt.hopfsystem.probe_margin`: the march's Newton and
+    the blocks' eigenvalues); a Fallback where there is none."""
+    k = ws.k
+    p = params.vector(v * KMH)
+    x, m, status = hs.run(hs.probe_margin, k, ("residual", "jacobian"),
+                          np.ascontiguousarray(x0, dtype=float), p, k.n_coords,
+                          float(p[ws.g_index]), 10, ws.flange, ws.block_index,
+                          ws.block_offsets)
+    if status != hs.OK:
+        raise Fallback(f"no equilibrium (or no finite eigenvalues) at {v:.2f} km/h")
+    return _Probe(v, x, float(m))
+
+
+def _watch(before: float, now: float, what: str, trend: bool = True) -> None:
+    """Fall back where a margin changed sign or came within ``BAND`` of zero, and
+    with ``trend`` where it moved towards zero by more than ``TREND`` of its distance
+    from it."""
+    if (now > 0) != (before > 0) or abs(now) < BAND or trend and (
+            abs(before) - abs(now) > TREND * abs(before)):
         raise Fallback(f"{what} heads for zero ({before:.4g} to {now:.4g} 1/s)")
 
 

@@ -31,6 +31,12 @@ from numba.extending import intrinsic, overload, register_jitable
 from numba.np.linalg import F_INT_nptype, _LAPACK, get_blas_kind
 
 from railhunt.compiled import BILINEAR, DJVDP, F8M, F8V, JACOBIAN, RESIDUAL, TRILINEAR
+# the march's Newton and block eigenvalues serve the continuation's guard (compiled into
+# its entry points: a change of railhunt/march.py needs this module's cache renewed)
+from railhunt.march import CONVERGED as NEWTON_CONVERGED
+from railhunt.march import NONFINITE_JACOBIAN as NEWTON_NONFINITE_JACOBIAN
+from railhunt.march import NONFINITE_RESIDUAL as NEWTON_NONFINITE_RESIDUAL
+from railhunt.march import _block_eigvals, _newton
 
 OK = 0
 NOT_FINITE = 1      # the residual is not finite
@@ -981,6 +987,85 @@ def _flag_newton(kern, x0, p, kind, index, sign, delta, n_beta, max_iter, speed_
 flag_newton = _entry(types.Tuple((F8V, types.float64, types.int64))(
     I8V, F8V, F8V, types.int64, types.int64, types.float64, types.float64, types.int64,
     types.int64, types.float64), _flag_newton)
+
+
+# --- the continuation's guard: margins at probes and beside crossings ---------------------
+
+@register_jitable
+def _block_spectrum(J, blocks, offsets):
+    """The eigenvalues of the diagonal blocks of ``J`` (the block-triangular form's,
+    :attr:`railhunt.kernels.Kernels.blocks`) as real and imaginary parts; empty where
+    LAPACK fails or one is not finite."""
+    N = blocks.shape[0]
+    wr, wi = np.empty(N), np.empty(N)
+    for b in range(offsets.shape[0] - 1):
+        idx = blocks[offsets[b]:offsets[b + 1]]
+        br, bi = np.empty(idx.shape[0]), np.empty(idx.shape[0])
+        if not _block_eigvals(J, idx, br, bi):
+            return np.zeros(0), np.zeros(0)
+        for i in range(idx.shape[0]):
+            wr[offsets[b] + i], wi[offsets[b] + i] = br[i], bi[i]
+    if not (_all_finite(wr) and _all_finite(wi)):
+        return np.zeros(0), np.zeros(0)
+    return wr, wi
+
+
+def _probe_margin(kern, x0, p, n, g, max_iter, flange, blocks, offsets):
+    """The equilibrium at ``p`` by the march's damped Newton from ``x0`` (rates zero;
+    :func:`railhunt.march._newton`, the steps of :func:`railhunt.analysis.equilibrium`)
+    and its margin, the largest real part of the eigenvalues (``margins`` of the
+    march, without its scan): ``(x, margin, status)``; ``NOT_CONVERGED`` where no
+    equilibrium is reached, ``NOT_FINITE`` where a kernel or an eigenvalue is not
+    finite."""
+    residual, jacobian = _residual(kern), _jacobian(kern)
+    N = x0.shape[0]
+    x = x0.copy()
+    f = np.empty(N)
+    J = np.empty((N, N))
+    out, _, _ = _newton(residual, jacobian, x, p, n, g, max_iter, f, J, flange)
+    if out == NEWTON_NONFINITE_RESIDUAL or out == NEWTON_NONFINITE_JACOBIAN:
+        return x, np.nan, NOT_FINITE
+    if out != NEWTON_CONVERGED:
+        return x, np.nan, NOT_CONVERGED
+    jacobian(x, p, J)
+    if not _all_finite(J):
+        return x, np.nan, NOT_FINITE
+    wr, _ = _block_spectrum(J, blocks, offsets)
+    if wr.shape[0] == 0:
+        return x, np.nan, NOT_FINITE
+    return x, np.max(wr), OK
+
+
+def _next_eigenvalue(kern, x, p, omega, blocks, offsets):
+    """The largest real part of the eigenvalues of ``J(x)`` other than the pair nearest
+    ``+-i omega`` (``-inf`` where there is no other): ``(value, status)``."""
+    jacobian = _jacobian(kern)
+    N = x.shape[0]
+    J = np.empty((N, N))
+    jacobian(x, p, J)
+    if not _all_finite(J):
+        return np.nan, NOT_FINITE
+    wr, wi = _block_spectrum(J, blocks, offsets)
+    if wr.shape[0] == 0:
+        return np.nan, NOT_FINITE
+    pair = np.full(2, -1)
+    for s in range(2):
+        best = np.inf
+        for i in range(wr.shape[0]):
+            d = abs(complex(wr[i], wi[i]) - complex(0.0, (1 - 2 * s) * omega))
+            if d < best:
+                best, pair[s] = d, i
+    out = -np.inf
+    for i in range(wr.shape[0]):
+        if i != pair[0] and i != pair[1]:
+            out = max(out, wr[i])
+    return out, OK
+
+
+probe_margin = _entry(types.Tuple((F8V, types.float64, types.int64))(
+    I8V, F8V, F8V, types.int64, types.float64, types.int64, I8V, I8V, I8V), _probe_margin)
+next_eigenvalue = _entry(types.Tuple((types.float64, types.int64))(
+    I8V, F8V, F8V, types.float64, I8V, I8V), _next_eigenvalue)
 
 
 # --- choosing the compiled or the Python version ----------------------------------------
