@@ -20,11 +20,28 @@ Use::
 Arrays passed in must match the signature: float64, C-contiguous
 (``np.ascontiguousarray(a, dtype=float)``). The kernel is called through a pointer (it
 is not inlined); the kernels are large, so the call costs nothing measurable.
+
+Passing the dispatchers themselves costs 10 to 60 us per kernel and call in unboxing,
+more than a Newton solve. So the entry points of :mod:`railhunt.march` and
+:mod:`railhunt.hopfsystem` take the kernels as one int64 array of their compiled
+addresses (:func:`kernels_of`, found once per model) and cast each to its function type
+in compiled code (``_residual(kern)``, ...).
+
+numba's cache checks only the source file of a cached function: the casts below are
+compiled into the entry points of those modules, and ``railhunt.march._newton`` into
+``hopfsystem``'s probes. After changing this file, or ``march._newton`` /
+``march._block_eigvals``, clear the numba cache (``find . -name __pycache__ -exec rm -r
+{} +``) before measuring.
 """
 
 from __future__ import annotations
 
+import numpy as np
 from numba import types
+from numba.core import cgutils
+from numba.core.dispatcher import Dispatcher
+from numba.experimental.function_type import _get_jit_address, _get_wrapper_address
+from numba.extending import intrinsic, overload
 
 #: a C-contiguous float64 vector and matrix
 F8V = types.float64[::1]
@@ -40,3 +57,80 @@ BILINEAR = types.FunctionType(types.void(F8V, F8V, F8V, F8V, F8V))
 TRILINEAR = types.FunctionType(types.void(F8V, F8V, F8V, F8V, F8V, F8V))
 #: ``djvdp(x, p, v, out)``: out a matrix
 DJVDP = types.FunctionType(types.void(F8V, F8V, F8V, F8M))
+
+
+# --- the kernels: passed as addresses, called as first-class functions ----------------
+#
+# Passing a numba dispatcher (or any first-class function object) into a compiled
+# function costs 10 to 60 us per kernel and call in unboxing (numba 0.68, measured:
+# 185 us for three kernels), more than a Newton iteration. The entry points take the
+# kernels' compiled addresses as one int64 array instead (:func:`kernels_of`, found once
+# per model) and turn each into its function type in compiled code.
+
+_FTYPES = (RESIDUAL, JACOBIAN, BILINEAR, TRILINEAR, JACOBIAN, DJVDP, RESIDUAL)
+
+
+def _function_cast(ftype):
+    @intrinsic
+    def cast(typingctx, c_addr, jit_addr):
+        def codegen(context, builder, signature, args):
+            sfunc = cgutils.create_struct_proxy(ftype)(context, builder)
+            voidptr = context.get_value_type(types.voidptr)
+            sfunc.c_addr = builder.inttoptr(args[0], voidptr)
+            sfunc.py_addr = cgutils.get_null_value(voidptr)
+            sfunc.jit_addr = builder.inttoptr(args[1], voidptr)
+            return sfunc._getvalue()
+        return ftype(types.int64, types.int64), codegen
+    return cast
+
+
+def _accessor(i: int):
+    cast = _function_cast(_FTYPES[i])
+
+    def get(kern):
+        """Kernel ``i`` of the kernels ``kern`` (Python: a tuple of callables)."""
+        return kern[i]
+
+    @overload(get)
+    def _get_compiled(kern):
+        def impl(kern):
+            return cast(kern[2 * i], kern[2 * i + 1])
+        return impl
+    return get
+
+
+_residual, _jacobian, _bilinear, _trilinear, _dfdp, _djvdp, _beta = (
+    _accessor(i) for i in range(7))
+
+
+# --- the kernels of a model as addresses ------------------------------------------------
+
+def compiled(k) -> bool:
+    """Whether the kernels of ``k`` are numba functions (the generated ones are)."""
+    return isinstance(k.residual, Dispatcher)
+
+
+_KINDS = ("residual", "jacobian", "B", "C", "dfdp", "djvdp", "beta")
+_ADDRESSES: dict[int, tuple[object, np.ndarray]] = {}
+
+
+def kernels_of(k, kinds: tuple[str, ...]):
+    """The kernels ``kinds`` of ``k`` as this module's entry points take them: for
+    compiled kernels an int64 array of the addresses of each one's compiled code (two
+    per kernel, in the order of ``_KINDS``; zero where not asked for, so a kernel no
+    entry point needs is never compiled); for Python kernels a tuple of them."""
+    if not compiled(k):
+        return tuple(getattr(k, name, None) for name in _KINDS)
+    cached = _ADDRESSES.get(id(k))
+    if cached is None or cached[0] is not k:
+        cached = (k, np.zeros(2 * len(_KINDS), dtype=np.int64))
+        _ADDRESSES[id(k)] = cached
+    addr = cached[1]
+    for name in kinds:
+        i = _KINDS.index(name)
+        if addr[2 * i] == 0:
+            sig = _FTYPES[i].signature
+            fn = getattr(k, name)
+            addr[2 * i] = _get_wrapper_address(fn, sig)
+            addr[2 * i + 1] = _get_jit_address(fn, sig)
+    return addr

@@ -24,13 +24,12 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg.lapack as lapack
 from numba import njit, types
-from numba.core.dispatcher import Dispatcher
-from numba.core import cgutils
-from numba.experimental.function_type import _get_jit_address, _get_wrapper_address
-from numba.extending import intrinsic, overload, register_jitable
+from numba.extending import overload, register_jitable
 from numba.np.linalg import F_INT_nptype, _LAPACK, get_blas_kind
 
-from railhunt.compiled import BILINEAR, DJVDP, F8M, F8V, JACOBIAN, RESIDUAL, TRILINEAR
+from railhunt.compiled import (  # noqa: F401 (compiled, kernels_of: part of this API)
+    F8M, F8V, _beta, _bilinear, _dfdp, _djvdp, _jacobian, _residual, _trilinear, compiled,
+    kernels_of)
 # the march's Newton and block eigenvalues serve the continuation's guard (compiled into
 # its entry points: a change of railhunt/march.py needs this module's cache renewed)
 from railhunt.march import CONVERGED as NEWTON_CONVERGED
@@ -161,50 +160,6 @@ def lu_solve_transposed(lut, piv, b):
         if k != i:
             y[i], y[k] = y[k], y[i]
     return y
-
-
-# --- the kernels: passed as addresses, called as first-class functions ----------------
-#
-# Passing a numba dispatcher (or any first-class function object) into a compiled
-# function costs 10 to 60 us per kernel and call in unboxing (numba 0.68, measured:
-# 185 us for three kernels), more than a Newton iteration. The entry points take the
-# kernels' compiled addresses as one int64 array instead (:func:`kernels_of`, found once
-# per model) and turn each into its function type (railhunt.compiled) in compiled code.
-
-_FTYPES = (RESIDUAL, JACOBIAN, BILINEAR, TRILINEAR, JACOBIAN, DJVDP, RESIDUAL)
-
-
-def _function_cast(ftype):
-    @intrinsic
-    def cast(typingctx, c_addr, jit_addr):
-        def codegen(context, builder, signature, args):
-            sfunc = cgutils.create_struct_proxy(ftype)(context, builder)
-            voidptr = context.get_value_type(types.voidptr)
-            sfunc.c_addr = builder.inttoptr(args[0], voidptr)
-            sfunc.py_addr = cgutils.get_null_value(voidptr)
-            sfunc.jit_addr = builder.inttoptr(args[1], voidptr)
-            return sfunc._getvalue()
-        return ftype(types.int64, types.int64), codegen
-    return cast
-
-
-def _accessor(i: int):
-    cast = _function_cast(_FTYPES[i])
-
-    def get(kern):
-        """Kernel ``i`` of the kernels ``kern`` (Python: a tuple of callables)."""
-        return kern[i]
-
-    @overload(get)
-    def _get_compiled(kern):
-        def impl(kern):
-            return cast(kern[2 * i], kern[2 * i + 1])
-        return impl
-    return get
-
-
-_residual, _jacobian, _bilinear, _trilinear, _dfdp, _djvdp, _beta = (
-    _accessor(i) for i in range(7))
 
 
 # --- small helpers -------------------------------------------------------------------
@@ -1075,37 +1030,6 @@ next_eigenvalue = _entry(types.Tuple((types.float64, types.int64))(
 
 
 # --- choosing the compiled or the Python version ----------------------------------------
-
-def compiled(k) -> bool:
-    """Whether the kernels of ``k`` are numba functions (the generated ones are)."""
-    return isinstance(k.residual, Dispatcher)
-
-
-_KINDS = ("residual", "jacobian", "B", "C", "dfdp", "djvdp", "beta")
-_ADDRESSES: dict[int, tuple[object, np.ndarray]] = {}
-
-
-def kernels_of(k, kinds: tuple[str, ...]):
-    """The kernels ``kinds`` of ``k`` as this module's entry points take them: for
-    compiled kernels an int64 array of the addresses of each one's compiled code (two
-    per kernel, in the order of ``_KINDS``; zero where not asked for, so a kernel no
-    entry point needs is never compiled); for Python kernels a tuple of them."""
-    if not compiled(k):
-        return tuple(getattr(k, name, None) for name in _KINDS)
-    cached = _ADDRESSES.get(id(k))
-    if cached is None or cached[0] is not k:
-        cached = (k, np.zeros(2 * len(_KINDS), dtype=np.int64))
-        _ADDRESSES[id(k)] = cached
-    addr = cached[1]
-    for name in kinds:
-        i = _KINDS.index(name)
-        if addr[2 * i] == 0:
-            sig = _FTYPES[i].signature
-            fn = getattr(k, name)
-            addr[2 * i] = _get_wrapper_address(fn, sig)
-            addr[2 * i + 1] = _get_jit_address(fn, sig)
-    return addr
-
 
 def run(fn, k, kinds: tuple[str, ...], *args):
     """``fn`` (one of this module's compiled entry points) on the kernels ``kinds``

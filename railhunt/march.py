@@ -54,12 +54,10 @@ from numba.np.linalg import _dummy_liveness_func
 
 # the equilibrium's tolerances, stated with railhunt.analysis.equilibrium
 from railhunt.analysis import MIN_STEP, RELATIVE_TOL, RESIDUAL_TOL
-from railhunt.compiled import F8M, F8V
 # the kernels arrive as their compiled addresses and are cast to function types in
-# compiled code (hopfsystem's casts: a dispatcher argument costs some 45 us per kernel
-# and call in unboxing, the whole work of a converged Newton solve). numba's cache checks
-# only this file: the casts are fixed code, but if they change, clear the cache.
-from railhunt.hopfsystem import _beta, _jacobian, _residual, kernels_of
+# compiled code (a dispatcher argument costs some 45 us per kernel and call in unboxing,
+# the whole work of a converged Newton solve)
+from railhunt.compiled import F8M, F8V, _beta, _jacobian, _residual, kernels_of
 
 
 I8V = types.int64[::1]
