@@ -32,10 +32,11 @@ import numpy as np
 from scipy.optimize import brentq
 
 from railhunt import hopf, inputs, kernels, march
-from railhunt.analysis import (FLAG_FLANGE, FLAG_SATURATED, SATURATION_BETA, Equilibrium,
-                               EquilibriumError, NonFiniteError, Stability, Workspace,
-                               equilibrium, flags_at, flange_gap,
-                               mode_shape, rightmost, stability_at)
+from railhunt import hopfsystem as hs
+from railhunt.analysis import (FLAG_FLANGE, FLAG_SATURATED, RESIDUAL_TOL, SATURATION_BETA,
+                               Equilibrium, EquilibriumError, NonFiniteError, Stability,
+                               Workspace, equilibrium, flags_at, flange_gap, mode_shape,
+                               rightmost, stability_at)
 from railhunt.hopf import Crossing, Forms
 from railhunt.inputs import MIN_SPEED_KMH, SPEED_RANGE  # noqa: F401 (part of this API)
 from railhunt.params import KMH, Parameters
@@ -264,8 +265,6 @@ def newton_flag_onset(ws: Workspace, params: Parameters, flag: str, v0: float,
     every wheelset, on the equilibria ``FLAG_CHECK`` below and above, solved to the
     search's tolerance by :func:`railhunt.hopfsystem.flag_check`) does not change sign
     from below to above: then the caller's bracket decides."""
-    from railhunt import hopfsystem as hs
-    from railhunt.analysis import RESIDUAL_TOL
     k = ws.k
     p0 = params.vector(v0 * KMH)
     x0 = np.ascontiguousarray(x0, dtype=float)

@@ -46,9 +46,10 @@ from scipy.optimize import brentq
 
 from railhunt import hopf, kernels
 from railhunt import hopfsystem as hs
-from railhunt.analysis import (RESIDUAL_TOL, EquilibriumError, Workspace, equilibrium,
+from railhunt.analysis import (EquilibriumError, Workspace, equilibrium,
                                flags_at, flange_gap)
-from railhunt.critical import XTOL, beta_max, flag_metric, onset_interval, traced_search
+from railhunt.critical import (XTOL, beta_max, flag_metric, newton_flag_onset,
+                               onset_interval, traced_search)
 from railhunt.fold import FoldError, fold_point
 from railhunt.hopf import Forms, HopfError, HopfPoint
 from railhunt.params import KMH, Parameters
@@ -442,47 +443,15 @@ def _flag_onset(ws: Workspace, params: Parameters, flag: str, v0: float, x0: np.
     return v, states[near]
 
 
-#: km/h: the flag's measure must change sign across this interval around the speed
-#: Newton's method gives, so that the answer is within it of the measure's root
-FLAG_CHECK = 0.8 * XTOL
-
-
 def _flag_newton_onset(ws: Workspace, params: Parameters, flag: str, v0: float,
                        x0: np.ndarray, lo: float, top: float
                        ) -> tuple[float, np.ndarray] | None:
-    """The speed where ``flag``'s measure (:func:`railhunt.critical.flag_metric`)
-    vanishes near the previous first speed ``v0``, by Newton's method in compiled code
-    on the equilibrium and the measure of the wheelset that raised the flag there
-    (:func:`railhunt.hopfsystem.flag_newton`), with the state there; None where it does
-    not converge within ``FLAG_WINDOW`` of ``v0`` and the range, or the measure (over
-    every wheelset, on the equilibria ``FLAG_CHECK`` below and above, solved to the
-    search's tolerance by :func:`railhunt.hopfsystem.flag_check`) does not change sign
-    from below to above: the caller's bracket decides."""
-    k = ws.k
-    p0 = params.vector(v0 * KMH)
-    x0 = np.ascontiguousarray(x0, dtype=float)
-    if flag == "flange":
-        i = int(ws.lateral[np.argmax(np.abs(x0[ws.lateral]))])
-        args = (hs.FLANGE, i, float(np.sign(x0[i]) or 1.0), float(p0[ws.delta_index]))
-    else:
-        k.beta(x0, p0, ws.b)
-        args = (hs.SATURATED, int(np.argmax(ws.b)), 1.0, 0.0)
-    x, V, status = hs.run(hs.flag_newton, k, ("residual", "jacobian", "beta"), x0, p0, *args,
-                          len(k.creep_names), hopf.MAX_ITER, hopf.SPEED_TOL)
-    v = V / KMH
-    if status != hs.OK or not (max(lo, v0 - FLAG_WINDOW) < v - FLAG_CHECK and
-                               v + FLAG_CHECK < min(top - 2 * XTOL, v0 + FLAG_WINDOW)):
-        return None
-    kind = args[0]
-    # the measure over every wheelset on the equilibria just below and above (solved
-    # to the search's tolerance on the accelerations, RESIDUAL_TOL g)
-    below, above = hs.run(hs.flag_check, k, ("residual", "jacobian", "beta"), x,
-                          params.vector(v * KMH), kind, ws.lateral.astype(np.int64),
-                          float(p0[ws.delta_index]), len(k.creep_names), FLAG_CHECK * KMH,
-                          RESIDUAL_TOL * float(p0[ws.g_index]))
-    if not below < 0 < above:
-        return None
-    return v, x
+    """The speed where ``flag``'s measure vanishes within ``FLAG_WINDOW`` of the
+    previous first speed ``v0`` and inside the range, by Newton's method from the state
+    ``x0`` there (:func:`railhunt.critical.newton_flag_onset`, the search's), with the
+    state there; None where it is not found so: the caller's bracket decides."""
+    return newton_flag_onset(ws, params, flag, v0, x0, max(lo, v0 - FLAG_WINDOW),
+                             min(top - 2 * XTOL, v0 + FLAG_WINDOW))
 
 
 def _result(ws, before: CriticalResult, params: Parameters, crossings, fold, flags,
