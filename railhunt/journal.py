@@ -9,7 +9,10 @@ its key columns. :meth:`Study.run`
    the journal ``DIR/results.partial.csv`` (or from a finished ``results.csv``),
    matching columns by name; a torn last line is dropped;
 2. writes the record, rewrites the journal from the rows that survived, and appends
-   each new row to it, flushed and fsynced, as the executor returns it (in any order);
+   each new row to it, flushed, as the executor returns it (in any order): a process
+   that dies loses nothing; the journal is fsynced at most every ``SYNC_S`` seconds and
+   at the end, so a crash of the machine itself loses at most that much work (an fsync
+   per row cost 0.3 ms, 7 % of the default sweep);
 3. after Ctrl-C or SIGTERM, says how many rows the journal holds and how to finish;
    when every item is done, writes ``results.csv`` atomically, in the items' order,
    and removes the journal.
@@ -26,6 +29,7 @@ import io
 import json
 import os
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,6 +38,10 @@ from railhunt.params import ParameterError
 
 RESULTS = "results.csv"
 PARTIAL = "results.partial.csv"
+
+
+#: seconds between fsyncs of the journal while rows arrive (each row is flushed at once)
+SYNC_S = 1.0
 
 
 def atomic_write(path: Path, text: str) -> None:
@@ -193,19 +201,24 @@ class Study:
         with open(self.partial, "a", encoding="utf-8", newline="") as fh:
             writer = csv.DictWriter(fh, fieldnames=self.columns, lineterminator="\n")
             results = executor.unordered(fn, calls)
+            synced = time.monotonic()
             try:
                 for result in results:
                     for row in (result if batch is not None else (result,)):
                         writer.writerow(row)
                         done[row_key(row, self.key_columns)] = row
                     fh.flush()
-                    os.fsync(fh.fileno())
+                    if time.monotonic() - synced >= SYNC_S:
+                        os.fsync(fh.fileno())
+                        synced = time.monotonic()
                     if progress is not None:
                         progress.update(len(result) if batch is not None else 1)
             except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM through cli.interruptible
                 interrupted = exc
             finally:
                 results.close()  # leaving early stops the executor's work at once
+                fh.flush()
+                os.fsync(fh.fileno())
                 if progress is not None:
                     progress.close()
         if interrupted is not None:
