@@ -289,11 +289,12 @@ def newton_flag_onset(ws: Workspace, params: Parameters, flag: str, v0: float,
     return v, x
 
 
-def _flag_onsets(tr: _Tracer, lo: float) -> dict[str, float]:
+def _flag_onsets(tr: _Tracer, lo: float, newton: bool = True) -> dict[str, float]:
     """The speed where each flag is first raised along the branch, between the last
     speed solved without it and the first with it (a flag raised at the lowest speed
-    starts there): by Newton's method on the flag's condition (:func:`newton_flag_onset`)
-    where it converges inside, else by Brent's method to ``XTOL``."""
+    starts there): with ``newton`` by Newton's method on the flag's condition
+    (:func:`newton_flag_onset`) where it converges inside, else (and always for the
+    plain search) by Brent's method to ``XTOL``."""
     out = {}
     for flag, first in tr.first_flagged.items():
         below = [v for v in tr.speeds_solved() if v < first]
@@ -311,7 +312,7 @@ def _flag_onsets(tr: _Tracer, lo: float) -> dict[str, float]:
                 if b <= a or metric(b) <= 0.0:
                     out[flag] = first
                     continue
-            elif b - a > XTOL:
+            elif newton and b - a > XTOL:
                 found = newton_flag_onset(tr.ws, tr.params, flag, b,
                                           tr.equilibrium_at(b).x, a, b)
                 if found is not None:
@@ -379,7 +380,7 @@ def traced_search(dof: int, creep: str, params: Parameters,
                 ws, x_fold, params.vector(v_fold * KMH))
     _collect(tr, result, run.crossings, hopf_points)
     throughout = tr.throughout or ()  # before the onsets' refinement solves more speeds
-    result.first_flagged_kmh = _flag_onsets(tr, lo)
+    result.first_flagged_kmh = _flag_onsets(tr, lo, newton=hopf_points)
     result.flags_throughout = tuple(f for f in result.first_flagged_kmh if f in throughout)
     result.evaluations = tr.evaluations
     return result, tr
