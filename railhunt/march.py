@@ -50,6 +50,7 @@ import math
 
 import numpy as np
 from numba import njit, types
+from numba.core.dispatcher import Dispatcher
 from numba.np.linalg import _dummy_liveness_func
 
 # the equilibrium's tolerances, stated with railhunt.analysis.equilibrium
@@ -67,7 +68,15 @@ KINDS = ("residual", "jacobian", "beta")
 
 def kernels(k):
     """The kernels of ``k`` (:class:`railhunt.kernels.Kernels`) as this module's entry
-    points take them: an int64 array of their compiled addresses (found once per model)."""
+    points take them: an int64 array of their compiled addresses (found once per model).
+
+    Raises:
+        TypeError: a kernel is not a numba function (the generated ones are).
+    """
+    for name in KINDS:
+        if not isinstance(getattr(k, name), Dispatcher):
+            raise TypeError(f"the {name} kernel of {k.name} is not compiled: the march "
+                            "and the equilibrium solver take numba functions")
     return kernels_of(k, KINDS)
 
 

@@ -9,6 +9,7 @@ import warnings
 
 import numpy as np
 import pytest
+from numba import njit
 
 from railhunt import cli, critical, figures, kernels, scan, sweep
 from railhunt.analysis import (EquilibriumError, NonFiniteError, Workspace, equilibrium,
@@ -153,9 +154,11 @@ def test_eigenvalues_are_not_taken_of_a_non_finite_jacobian():
     """The equilibrium block is finite (Newton converges) but the full Jacobian is not."""
     k = kernels.load(20, "nonlinear")
     n = k.n_coords
+    generated = k.jacobian
 
+    @njit  # compiled, as the equilibrium solver takes kernels (by address)
     def jacobian(x, p, out):  # finite in the coordinates' block, not in the rates'
-        k.jacobian(x, p, out)
+        generated(x, p, out)
         out[n:, n:] = np.inf
 
     ws = Workspace(dataclasses.replace(k, jacobian=jacobian))
