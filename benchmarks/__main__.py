@@ -27,6 +27,7 @@ from benchmarks.bifurcation import bench_bifurcation
 from benchmarks.flange_cycles import bench_flange_bifurcation
 from benchmarks.figures_nonlinear import bench_figures_nonlinear
 from benchmarks.hopf import bench_hopf
+from benchmarks.guard import bench_guard
 from benchmarks.march import bench_march
 from benchmarks.sweep_interrupt import bench_sweep_interrupt
 from benchmarks.scan import bench_scan
@@ -246,6 +247,7 @@ def main(argv: list[str] | None = None) -> int:
     bench_derivatives(rep, args.quick)
     bench_critical(rep, alts, args.quick)
     bench_march(rep, alts, args.quick)
+    bench_guard(rep, args.quick)
     bench_sweep(rep, args.quick)
     bench_sweep_interrupt(rep, args.quick)
     bench_scan(rep, args.quick)

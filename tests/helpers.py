@@ -1,10 +1,14 @@
-"""Shared helpers of the tests: seeded random states and parameters in physical ranges."""
+"""Shared helpers of the tests: seeded random states and parameters in physical ranges,
+random designs and the dense scan the search is checked against (also used by
+``benchmarks/guard.py``)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from railhunt import kernels
+from railhunt import kernels, march
+from railhunt.analysis import Workspace
+from railhunt.params import KMH, Parameters
 
 _RANGES = {"y": 0.01, "z": 0.05, "phi": 0.01, "psi": 0.005, "theta": 0.005}
 
@@ -72,3 +76,63 @@ def jacobian_mismatch(J, J_ref) -> float:
     """Largest entry error, relative to the size of its row of the reference."""
     scale = np.maximum(np.abs(J_ref).max(axis=1, keepdims=True), 1e-12)
     return float(np.max(np.abs(J - J_ref) / scale))
+
+
+def random_design(rng: np.random.Generator):
+    """``(dof, creep, params)``: a suspension design over the figures' ranges (Kpx, Kpy,
+    Csx, Ksx, Ksz, Csz), on the Appendix curve or (30 %) tangent track."""
+    params = {"Kpx": float(rng.uniform(1e5, 3e6)), "Kpy": float(10 ** rng.uniform(4.7, 6.3)),
+              "Csx": float(10 ** rng.uniform(3, 5)), "Ksx": float(10 ** rng.uniform(3.7, 5.7)),
+              "Ksz": float(10 ** rng.uniform(4.7, 6.3)), "Csz": float(10 ** rng.uniform(3.7, 5.3))}
+    if rng.random() < 0.3:
+        params.update(R=float("inf"), phise=0.0)
+    return int(rng.choice([6, 14, 20])), str(rng.choice(["linear", "nonlinear"])), params
+
+
+def table_design(rng: np.random.Generator):
+    """A design drawn across the whole parameter table: every physical parameter
+    log-uniform from half to twice its default (those whose default is 0 uniform to
+    2e4 N s/m), a curve of 2000 to 10000 m with 0 to 0.15 rad of cant or a tangent."""
+    from railhunt.params import table
+    params = {}
+    for name, info in table().items():
+        if name in ("R", "phise", "g"):
+            continue
+        if info.default == 0.0:
+            params[name] = float(rng.uniform(0.0, 2e4))
+        else:
+            params[name] = float(info.default * 2.0 ** rng.uniform(-1.0, 1.0))
+    if rng.random() < 0.3:
+        params.update(R=float("inf"), phise=0.0)
+    else:
+        params.update(R=float(rng.uniform(2000.0, 10000.0)), phise=float(rng.uniform(0, 0.15)))
+    return int(rng.choice(kernels.DOFS)), str(rng.choice(kernels.CREEPS)), params
+
+
+def dense_compiled(dof, creep, params):
+    """The margin's sign changes on a 1 km/h scan from 10 to 700 km/h, each equilibrium
+    continued from the one before (railhunt.march.margins, compiled): ``(crossings
+    midway between the speeds, last speed analysed)``, or ``(None, None)`` where there
+    is no equilibrium at 10 km/h."""
+    ws = Workspace(kernels.load(dof, creep))
+    P = np.ascontiguousarray(Parameters(params).vector(10.0 * KMH))
+    speeds = np.arange(10.0, 701.0, 1.0)
+    m = np.empty(speeds.size)
+    count = march.margins(march.kernels(ws.k), P, ws.k.n_coords, float(P[ws.g_index]),
+                          speeds, ws.block_index, ws.block_offsets, m, ws.flange)
+    if count == 0:
+        return None, None
+    up = np.flatnonzero((m[1:count] > 0) != (m[:count - 1] > 0))
+    return list(speeds[up + 1] - 0.5), speeds[count - 1] if count < speeds.size else 700.0
+
+
+def missed_crossings(r, dense_scan) -> list[float]:
+    """The crossings of a dense scan (``(crossings, last speed analysed)``) below where
+    either march lost the branch that are not within 0.51 km/h of one the search's
+    result ``r`` found."""
+    dense, last = dense_scan
+    found = sorted([iv.start_kmh for iv in r.intervals if not iv.from_range_start]
+                   + [iv.end_kmh for iv in r.intervals if iv.end_kmh is not None])
+    top = min(last, r.equilibrium_lost_kmh or np.inf) - 1.0
+    return [b for b in dense
+            if b < top and min([abs(a - b) for a in found] or [np.inf]) > 0.51]

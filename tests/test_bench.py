@@ -20,6 +20,9 @@ def test_quick_benchmarks(tmp_path):
                 "residual_us_lambdify_cse", "critical_railhunt_ms", "critical_baseline_ms",
                 "eigvals_40x40_us", "sweep_default_warm_jobs2_s", "ops_dof20_nonlinear"):
         assert key in names and names[key] > 0, key
+    # the guard: the search found every crossing of the dense scan on the random designs
+    assert names["guard_full_designs"] > 0 and names["guard_first_designs"] > 0
+    assert names["guard_full_misses"] == 0 and names["guard_first_misses"] == 0
     # the baseline procedure agrees with railhunt to its 1 km/h resolution
     assert abs(names["critical_baseline_vcr_kmh"] - names["critical_railhunt_vcr_kmh"]) <= 1.0
     assert doc["machine"]["versions"]["numba"]

@@ -5,11 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from railhunt import kernels, march
+from railhunt import kernels
 from railhunt.analysis import (RESIDUAL_TOL, EquilibriumError, Workspace, equilibrium,
                                stability)
 from railhunt.critical import critical_speed, scan
 from railhunt.params import KMH, Parameters
+
+from helpers import dense_compiled, missed_crossings, random_design, table_design
 
 MODELS = [(d, c) for d in kernels.DOFS for c in kernels.CREEPS]
 IDS = [kernels.module_name(d, c) for d, c in MODELS]
@@ -180,70 +182,15 @@ def test_critical_speed_is_refined_to_a_hundredth():
     assert below.max_real < 0 < above.max_real
 
 
-def _random_design(rng):
-    params = {"Kpx": float(rng.uniform(1e5, 3e6)), "Kpy": float(10 ** rng.uniform(4.7, 6.3)),
-              "Csx": float(10 ** rng.uniform(3, 5)), "Ksx": float(10 ** rng.uniform(3.7, 5.7)),
-              "Ksz": float(10 ** rng.uniform(4.7, 6.3)), "Csz": float(10 ** rng.uniform(3.7, 5.3))}
-    if rng.random() < 0.3:
-        params.update(R=float("inf"), phise=0.0)
-    return int(rng.choice([6, 14, 20])), str(rng.choice(["linear", "nonlinear"])), params
-
-
-def _assert_finds_the_dense_crossings(r, dense_scan):
-    """Every crossing of a dense scan (crossings, last speed analysed) below where
-    either march lost the branch is within 0.51 km/h of one the search found."""
-    dense, last = dense_scan
-    found = sorted([iv.start_kmh for iv in r.intervals if not iv.from_range_start]
-                   + [iv.end_kmh for iv in r.intervals if iv.end_kmh is not None])
-    top = min(last, r.equilibrium_lost_kmh or np.inf) - 1.0
-    for b in dense:
-        assert b >= top or min([abs(a - b) for a in found] or [np.inf]) <= 0.51, \
-            (r.dof, r.creep, r.params.values, found, dense)
-
-
 @pytest.mark.parametrize("seed", range(4))
 def test_search_finds_every_crossing_on_random_designs(seed):
     """Random suspension designs over the figures' ranges, against the dense scan."""
     rng = np.random.default_rng(1000 + seed)
     for _ in range(6):
-        dof, creep, params = _random_design(rng)
+        dof, creep, params = random_design(rng)
         r = critical_speed(dof, creep, params)
-        _assert_finds_the_dense_crossings(r, _dense_crossings(dof, creep, params))
-
-
-def _dense_compiled(dof, creep, params):
-    """``_dense_crossings`` with the compiled margins (railhunt.march.margins): the same
-    1 km/h scan and continuation, without the eigenvectors the Python scan computes."""
-    ws = Workspace(kernels.load(dof, creep))
-    P = np.ascontiguousarray(Parameters(params).vector(10.0 * KMH))
-    speeds = np.arange(10.0, 701.0, 1.0)
-    m = np.empty(speeds.size)
-    count = march.margins(march.kernels(ws.k), P, ws.k.n_coords, float(P[ws.g_index]),
-                          speeds, ws.block_index, ws.block_offsets, m, ws.flange)
-    if count == 0:
-        return None, None
-    up = np.flatnonzero((m[1:count] > 0) != (m[:count - 1] > 0))
-    return list(speeds[up + 1] - 0.5), speeds[count - 1] if count < speeds.size else 700.0
-
-
-def _table_design(rng):
-    """A design drawn across the whole parameter table: every physical parameter
-    log-uniform from half to twice its default (those whose default is 0 uniform to
-    2e4 N s/m), a curve of 2000 to 10000 m with 0 to 0.15 rad of cant or a tangent."""
-    from railhunt.params import table
-    params = {}
-    for name, info in table().items():
-        if name in ("R", "phise", "g"):
-            continue
-        if info.default == 0.0:
-            params[name] = float(rng.uniform(0.0, 2e4))
-        else:
-            params[name] = float(info.default * 2.0 ** rng.uniform(-1.0, 1.0))
-    if rng.random() < 0.3:
-        params.update(R=float("inf"), phise=0.0)
-    else:
-        params.update(R=float(rng.uniform(2000.0, 10000.0)), phise=float(rng.uniform(0, 0.15)))
-    return int(rng.choice(kernels.DOFS)), str(rng.choice(kernels.CREEPS)), params
+        assert not missed_crossings(r, _dense_crossings(dof, creep, params)), (
+            dof, creep, params)
 
 
 @pytest.mark.parametrize("chunk", range(4))
@@ -254,13 +201,14 @@ def test_search_finds_every_crossing_on_designs_across_the_parameter_table(chunk
     rng = np.random.default_rng(2000 + chunk)
     checked = 0
     for _ in range(50):
-        dof, creep, params = _table_design(rng)
+        dof, creep, params = table_design(rng)
         try:
             r = critical_speed(dof, creep, params)
         except EquilibriumError:
-            assert _dense_compiled(dof, creep, params)[0] is None, (dof, creep, params)
+            assert dense_compiled(dof, creep, params)[0] is None, (dof, creep, params)
             continue
-        _assert_finds_the_dense_crossings(r, _dense_compiled(dof, creep, params))
+        assert not missed_crossings(r, dense_compiled(dof, creep, params)), (
+            dof, creep, params)
         checked += 1
     assert checked >= 40  # the draws are designs the model can take, mostly
 
