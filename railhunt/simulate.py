@@ -43,8 +43,8 @@ def _parser() -> argparse.ArgumentParser:
                             "TO below FROM lowers the speed)")
     ap.add_argument("--disturb", action="append", default=[], metavar="NAME=VALUE",
                     help="add VALUE (SI: m, rad, m/s, rad/s) to state NAME of the "
-                         "equilibrium (repeatable), e.g. --disturb y_w11=0.003 "
-                         "--disturb y_w11_dot=0.05")
+                         "equilibrium (repeatable, each state once), e.g. "
+                         "--disturb y_w11=0.003 --disturb y_w11_dot=0.05")
     ap.add_argument("--from", dest="start_file", metavar="CSV",
                     help=f"start from the state in the last row of CSV (a {CSV_NAME} of "
                          "this command, same model) instead of the equilibrium; "
@@ -136,7 +136,10 @@ def parse_disturb(items: list[str]) -> dict[str, float]:
         name = name.strip()
         if not sep or not name:
             raise ParameterError(f"--disturb {text!r}: expected NAME=VALUE")
-        out[name] = out.get(name, 0.0) + to_float(f"--disturb {name}", value)
+        if name in out:
+            raise ParameterError(f"--disturb {name} is given twice; give each coordinate "
+                                 "once")
+        out[name] = to_float(f"--disturb {name}", value)
     return out
 
 

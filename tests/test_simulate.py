@@ -71,6 +71,8 @@ BAD = [
     (["--speed", "300", "--duration", "-1"], "--duration"),
     (["--speed", "300", "--duration", "1", "--disturb", "y_w99=1e-3"], "y_w99"),
     (["--speed", "300", "--duration", "1", "--disturb", "y_w11"], "NAME=VALUE"),
+    (["--speed", "300", "--duration", "1", "--disturb", "y_w11=1e-3", "--disturb",
+      "y_w11=2e-3"], "y_w11 is given twice"),
     (["--ramp", "300:200:0"], "rate"),
     (["--ramp", "300:200:-1"], "rate"),
     (["--ramp", "300-200-1"], "FROM:TO:RATE"),
