@@ -332,7 +332,9 @@ def table(rows: list[dict], axes: list[Axis], dofs, creeps) -> str:
     names = [a.name for a in axes]
     head = names + [_label(d, c) for d, c in combos]
     index = {(r["dof"], r["creep"], *(r[n] for n in names)): r for r in rows}
-    lines = ["  ".join(f"{h:>18}" for h in head)]
+    contacts = sorted({r.get("contact") or "tread" for r in rows})
+    lines = [] if contacts == ["tread"] else [f"({'/'.join(contacts)} contact)"]
+    lines.append("  ".join(f"{h:>18}" for h in head))
     for vals in product(*[a.values for a in axes]):
         cells = [f"{v:>18.6g}" for v in vals]
         for d, c in combos:

@@ -397,6 +397,15 @@ def test_toml_top_level_keys_and_parameters_table_merge(tmp_path):
 
 
 
+def test_sweep_table_says_the_contact(tmp_path, capsys):
+    """The text table names flange contact (its Vcr are of another model than tread's)."""
+    argv = ["--vary", "Kpx=5e5", "--dof", "6", "--creep", "linear", "--quiet"]
+    assert sweep.main(argv + ["--contact", "flange", "--out", str(tmp_path / "f")]) == 0
+    assert capsys.readouterr().out.splitlines()[0] == "(flange contact)"
+    assert sweep.main(argv + ["--out", str(tmp_path / "t")]) == 0
+    assert "contact" not in capsys.readouterr().out.splitlines()[0]
+
+
 def test_sweep_table_does_not_show_an_outside_model_vcr(tmp_path, capsys):
     assert sweep.main(["--vary", "mu=0.001,0.2", "--dof", "20", "--quiet",
                        "--speed-range", "10:250", "--out", str(tmp_path)]) == 0
