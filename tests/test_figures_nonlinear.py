@@ -84,3 +84,14 @@ def test_only_nonlinear_merges_into_a_report(tmp_path, capsys, monkeypatch):
     assert "keeps nonlinear" in capsys.readouterr().out
     assert json.loads((out / "report.json").read_text())["figures"]["nonlinear"] == page
     assert "## The nonlinear critical speed" in (out / "report.md").read_text()
+
+
+def test_a_report_of_the_nonlinear_page_alone_says_it_decides_no_claim(tmp_path, capsys,
+                                                                       monkeypatch):
+    monkeypatch.setattr(nonlinear, "DOFS", (6,))
+    out = tmp_path / "alone"
+    assert figures.main(["--quick", "--only", "nonlinear", "--out", str(out),
+                         "--jobs", "1"]) == 0
+    report = (out / "report.md").read_text()
+    assert "0 claims" not in report and "| figure | claim | verdict |" not in report
+    assert "No claim of the paper is decided on the pages computed." in report

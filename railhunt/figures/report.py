@@ -153,11 +153,14 @@ def render(record: dict) -> str:
              "decided points), *partly*, *disagrees*.", ""]
     counts = {v: sum(1 for c in claim_list if c.verdict == v)
               for v in ("agrees", "partly", "disagrees", "undecided")}
-    lines += ["## Summary", "",
-              f"{len(claim_list)} claims: " + ", ".join(f"{n} {v}" for v, n in counts.items()
-                                                        if n) + ".", "",
-              "| figure | claim | verdict |", "|---|---|---|"]
-    lines += [f"| {c.figure} | {c.text} | {c.verdict} |" for c in claim_list]
+    lines += ["## Summary", ""]
+    if claim_list:
+        lines += [f"{len(claim_list)} claims: " + ", ".join(
+                      f"{n} {v}" for v, n in counts.items() if n) + ".", "",
+                  "| figure | claim | verdict |", "|---|---|---|"]
+        lines += [f"| {c.figure} | {c.text} | {c.verdict} |" for c in claim_list]
+    else:  # a page without claims of the paper (--only nonlinear)
+        lines += ["No claim of the paper is decided on the pages computed."]
     lines += ["", "## The 118 km/h statement (Section 4)", "", record["note_118"], ""]
     for name, sec in record["figures"].items():
         if "body" in sec:  # a page of its own layout (railhunt.figures.nonlinear)
