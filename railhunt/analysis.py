@@ -14,7 +14,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from railhunt.kernels import Kernels
+from railhunt.kernels import Kernels, block_layout
 from railhunt.params import KMH
 
 #: equilibrium tolerance on max |f_i| / g (accelerations scaled by gravity) ...
@@ -89,8 +89,7 @@ class Workspace:
         self.g_index = self.k.param_names.index("g")
         self.delta_index = self.k.param_names.index("delta")
         self.block_cache = {}
-        self.block_index = np.ascontiguousarray(np.concatenate(self.k.blocks), dtype=np.int64)
-        self.block_offsets = np.cumsum([0] + [len(b) for b in self.k.blocks], dtype=np.int64)
+        self.block_index, self.block_offsets = block_layout(self.k.blocks)
         self.flange = np.array([self.delta_index, *self.lateral] if self.k.contact == "flange"
                                else [], dtype=np.int64)
 
@@ -185,13 +184,24 @@ def _finish(ws: Workspace, x, p, res, it, beta) -> Equilibrium:
 
 
 def _flags(ws: Workspace, x, p, beta) -> tuple[tuple[str, ...], float]:
-    y_max = float(np.max(np.abs(x[ws.lateral])))
-    flags = []
-    if y_max > p[ws.delta_index]:
-        flags.append(FLAG_FLANGE)
-    if beta.size and beta.max() >= SATURATION_BETA:
-        flags.append(FLAG_SATURATED)
-    return tuple(flags), y_max
+    flags, y_max = flags_of_rows(ws, x[None, :], p, beta[None, :])
+    return flags[0], float(y_max[0])
+
+
+#: the flags by (beyond the flange clearance, creep saturated)
+_FLAG_SETS = {(False, False): (), (True, False): (FLAG_FLANGE,),
+              (False, True): (FLAG_SATURATED,), (True, True): (FLAG_FLANGE, FLAG_SATURATED)}
+
+
+def flags_of_rows(ws: Workspace, xs: np.ndarray, p: np.ndarray, betas: np.ndarray
+                  ) -> tuple[list[tuple[str, ...]], np.ndarray]:
+    """The validity flags of each state in the rows of ``xs`` (with its creep ``beta``
+    in the rows of ``betas``), and each one's largest wheelset displacement."""
+    y_max = np.abs(xs[:, ws.lateral]).max(axis=1)
+    flange = y_max > p[ws.delta_index]
+    saturated = (betas.max(axis=1) >= SATURATION_BETA if betas.shape[1]
+                 else np.zeros(len(xs), dtype=bool))
+    return [_FLAG_SETS[bool(a), bool(b)] for a, b in zip(flange, saturated)], y_max
 
 
 def flange_gap(ws: Workspace, x: np.ndarray, p: np.ndarray) -> float:

@@ -33,10 +33,10 @@ from scipy.optimize import brentq
 
 from railhunt import hopf, inputs, kernels, march
 from railhunt import hopfsystem as hs
-from railhunt.analysis import (FLAG_FLANGE, FLAG_SATURATED, RESIDUAL_TOL, SATURATION_BETA,
-                               Equilibrium, EquilibriumError, NonFiniteError, Stability,
-                               Workspace, equilibrium, flags_at, flange_gap, mode_shape,
-                               rightmost, stability_at)
+from railhunt.analysis import (RESIDUAL_TOL, SATURATION_BETA, Equilibrium, EquilibriumError,
+                               NonFiniteError, Stability, Workspace, equilibrium, flags_at,
+                               flags_of_rows, flange_gap, mode_shape, rightmost,
+                               stability_at)
 from railhunt.hopf import Crossing, Forms
 from railhunt.inputs import MIN_SPEED_KMH, SPEED_RANGE  # noqa: F401 (part of this API)
 from railhunt.params import KMH, Parameters
@@ -425,18 +425,12 @@ def _march(ws: Workspace, params: Parameters, lo: float, hi: float, first: bool,
     records = []
     slopes = {}
     count = int(info[march.I_RECORDS])
-    # the flags of every record at once (railhunt.analysis._flags, row by row)
     xs, betas = rec_x[:count].copy(), rec_beta[:count].copy()
-    y_max = np.abs(xs[:, ws.lateral]).max(axis=1)
-    flange = y_max > P[ws.delta_index]
-    saturated = betas.max(axis=1) >= SATURATION_BETA if betas.shape[1] else flange & False
-    names = {(False, False): (), (True, False): (FLAG_FLANGE,),
-             (False, True): (FLAG_SATURATED,), (True, True): (FLAG_FLANGE, FLAG_SATURATED)}
+    flags, y_max = flags_of_rows(ws, xs, P, betas)  # every record's at once
     for i, (v, m, f, res, it) in enumerate(rec[:count, :5].tolist()):
         if m == m:
             slopes[v] = float(rec[i, march.R_D])
-        flags = names[bool(flange[i]), bool(saturated[i])]
-        records.append((v, Equilibrium(xs[i], res, int(it), betas[i], flags,
+        records.append((v, Equilibrium(xs[i], res, int(it), betas[i], flags[i],
                                        float(y_max[i])), m, f))
     crossings = [(float(a), float(b), bool(up), int(r), float(est))
                  for a, b, up, r, est in cross[:int(info[march.I_CROSSINGS])]]

@@ -53,6 +53,7 @@ import scipy.linalg as sla
 
 from railhunt import forms
 from railhunt import hopfsystem as hs
+from railhunt.kernels import block_layout
 from railhunt.params import KMH
 
 #: Newton iterations allowed on the Hopf system before the bracket is kept instead
@@ -575,9 +576,7 @@ def next_eigenvalue(point: HopfPoint) -> float:
     margin (the largest real part) crosses zero."""
     F = point.forms
     n = len(point.x)
-    blocks = getattr(F.k, "blocks", ()) or (np.arange(n),)
-    index = np.ascontiguousarray(np.concatenate(blocks), dtype=np.int64)
-    offsets = np.cumsum([0] + [len(b) for b in blocks], dtype=np.int64)
+    index, offsets = block_layout(getattr(F.k, "blocks", ()) or (np.arange(n),))
     value, status = hs.run(hs.next_eigenvalue, F.k, ("jacobian",),
                            np.ascontiguousarray(point.x, dtype=float), F.p,
                            float(point.omega), index, offsets)

@@ -178,3 +178,10 @@ def diagonal_blocks(pattern, n: int) -> tuple[np.ndarray, ...]:
     graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
     count, labels = connected_components(graph, directed=True, connection="strong")
     return tuple(np.flatnonzero(labels == c) for c in range(count))
+
+
+def block_layout(blocks) -> tuple[np.ndarray, np.ndarray]:
+    """The blocks' state indices end to end and where each block starts (with the total
+    last), as compiled code takes the blocks (int64)."""
+    index = np.ascontiguousarray(np.concatenate(blocks), dtype=np.int64)
+    return index, np.cumsum([0] + [len(b) for b in blocks], dtype=np.int64)
