@@ -60,12 +60,7 @@ DJVDP = types.FunctionType(types.void(F8V, F8V, F8V, F8M))
 
 
 # --- the kernels: passed as addresses, called as first-class functions ----------------
-#
-# Passing a numba dispatcher (or any first-class function object) into a compiled
-# function costs 10 to 60 us per kernel and call in unboxing (numba 0.68, measured:
-# 185 us for three kernels), more than a Newton iteration. The entry points take the
-# kernels' compiled addresses as one int64 array instead (:func:`kernels_of`, found once
-# per model) and turn each into its function type in compiled code.
+# (why: the module's docstring; measured 185 us of unboxing for three dispatchers)
 
 _FTYPES = (RESIDUAL, JACOBIAN, BILINEAR, TRILINEAR, JACOBIAN, DJVDP, RESIDUAL)
 
@@ -118,7 +113,11 @@ def kernels_of(k, kinds: tuple[str, ...]):
     """The kernels ``kinds`` of ``k`` as this module's entry points take them: for
     compiled kernels an int64 array of the addresses of each one's compiled code (two
     per kernel, in the order of ``_KINDS``; zero where not asked for, so a kernel no
-    entry point needs is never compiled); for Python kernels a tuple of them."""
+    entry point needs is never compiled); for Python kernels a tuple of them.
+
+    Raises:
+        TypeError: compiled kernels of which one asked for is not a numba function.
+    """
     if not compiled(k):
         return tuple(getattr(k, name, None) for name in _KINDS)
     cached = _ADDRESSES.get(id(k))
@@ -131,6 +130,9 @@ def kernels_of(k, kinds: tuple[str, ...]):
         if addr[2 * i] == 0:
             sig = _FTYPES[i].signature
             fn = getattr(k, name)
+            if not isinstance(fn, Dispatcher):
+                raise TypeError(f"the {name} kernel of {k.name} is not compiled: compiled "
+                                "code takes numba functions")
             addr[2 * i] = _get_wrapper_address(fn, sig)
             addr[2 * i + 1] = _get_jit_address(fn, sig)
     return addr

@@ -50,7 +50,6 @@ import math
 
 import numpy as np
 from numba import njit, types
-from numba.core.dispatcher import Dispatcher
 from numba.np.linalg import _dummy_liveness_func
 
 # the equilibrium's tolerances, stated with railhunt.analysis.equilibrium
@@ -73,11 +72,11 @@ def kernels(k):
     Raises:
         TypeError: a kernel is not a numba function (the generated ones are).
     """
-    for name in KINDS:
-        if not isinstance(getattr(k, name), Dispatcher):
-            raise TypeError(f"the {name} kernel of {k.name} is not compiled: the march "
-                            "and the equilibrium solver take numba functions")
-    return kernels_of(k, KINDS)
+    kern = kernels_of(k, KINDS)
+    if isinstance(kern, tuple):
+        raise TypeError(f"the residual kernel of {k.name} is not compiled: the march and "
+                        "the equilibrium solver take numba functions")
+    return kern
 
 
 # the outcome of newton()
@@ -772,10 +771,10 @@ MARCH_SIGNATURE = types.int64(
 def march(kern, P, n, g, lo, hi, first, tol, newton_tol, blocks, offsets, rec, rec_x,
           rec_beta, cross, info, flange):
     """March from ``lo`` to ``hi`` km/h with the kernels ``kern`` (:func:`kernels`; the
-    kernel parameters ``P``, speed last, are not changed). Each accepted step's end is an equilibrium with its rightmost
-    eigenvalue; each sign change of the margin is narrowed to a bracket of at most
-    ``tol`` km/h, or until the margin's Newton step at the best point is within
-    ``newton_tol`` km/h. With ``first`` the march stops at the first crossing to
+    kernel parameters ``P``, speed last, are not changed). Each accepted step's end is
+    an equilibrium with its rightmost eigenvalue; each sign change of the margin is
+    narrowed to a bracket of at most ``tol`` km/h, or until the margin's Newton step at
+    the best point is within ``newton_tol`` km/h. With ``first`` the march stops at the first crossing to
     instability.
 
     Records (``rec`` scalars, ``rec_x`` states, ``rec_beta`` beta) are every
