@@ -22,7 +22,10 @@ equilibrium continued in the parameter), and the point falls back to a full sear
   ``TREND`` of its distance towards zero since the previous point;
 - a followed Hopf curve folds or its Newton iteration fails, two crossings change
   order or leave the speed range, or the next eigenvalue at a crossing (the largest
-  real part of all but the crossing pair) does what a probe's margin may not;
+  real part of all but the crossing pair) does what a probe's margin may not; the one
+  change followed is the highest crossing leaving through the top of the range, where
+  the margin at the top changes sign with it (its interval closes, or loses its end;
+  the top's margin is then only watched in the band);
 - the equilibrium branch's end (or its existence at the top of the range) cannot be
   followed, a flag's first speed leaves its window, or a flag is raised that was not
   followed (at the lowest speed, a crossing or the top of the branch);
@@ -241,16 +244,28 @@ def _continue(ws: Workspace, st: _State, params: Parameters, name: str,
     else:
         top_probe = _probe_at(ws, params, hi, st.top_x)
         top_x, top = top_probe.x, hi
-        for pr in st.probes:  # watched first (the cheapest): an interval opening at the top
-            if pr.speed_kmh == hi:
-                _watch(pr.margin, top_probe.margin, f"the margin near {hi:.2f} km/h",
-                       trend=False)
+    # a flag raised at the top of the branch that is not followed (the cheapest check)
+    top_p = params.vector(top * KMH)
+    raised = set(flags_at(ws, fold[1] if fold else top_x, top_p))
+    if raised - set(st.flags):
+        raise Fallback(f"flag(s) {', '.join(sorted(raised - set(st.flags)))} raised anew")
+    top_before = next((pr.margin for pr in st.probes if fold is None and pr.speed_kmh == hi),
+                      None)
+    # where the margin at the top changed sign, the highest crossing must have left
+    # through the top (then its interval closes, or loses its end); otherwise a new
+    # interval opened there: searched
+    top_flipped = top_before is not None and (top_probe.margin > 0) != (top_before > 0)
+    if top_before is not None and not (top_flipped and st.crossings):
+        _watch(top_before, top_probe.margin, f"the margin near {hi:.2f} km/h", trend=False)
 
     # the crossings, on their Hopf curves
     crossings = []
     last = lo
-    for pt, up, r2 in st.crossings:
+    for i, (pt, up, r2) in enumerate(st.crossings):
         new = hopf.follow(pt, j, target, scale, locate_fold=False)  # a fold: search
+        if top_flipped and i == len(st.crossings) - 1 and new.speed_kmh > hi > last:
+            top_before = top_probe.margin  # the new sign is explained: watched in the band
+            break
         if not last < new.speed_kmh < top:
             raise Fallback("a crossing left the speed range or changed order")
         r2_new = hopf.next_eigenvalue(new)
@@ -258,6 +273,10 @@ def _continue(ws: Workspace, st: _State, params: Parameters, name: str,
                trend=False)
         crossings.append((new, up, r2_new))
         last = new.speed_kmh
+    else:
+        if top_flipped:
+            raise Fallback(f"the margin near {hi:.2f} km/h changed sign: an interval "
+                           "opened at the top")
 
     # the probes: no interval can have opened
     probes = []
@@ -276,7 +295,8 @@ def _continue(ws: Workspace, st: _State, params: Parameters, name: str,
             above = [c.speed_kmh for c, _, _ in crossings if c.speed_kmh > pr.speed_kmh]
             probe = _relocate(ws, params, probe, max(below, default=lo),
                               min(above, default=top))
-        _watch(pr.margin, probe.margin, f"the margin near {pr.speed_kmh:.2f} km/h",
+        before = top_before if fold is None and pr.speed_kmh == hi else pr.margin
+        _watch(before, probe.margin, f"the margin near {pr.speed_kmh:.2f} km/h",
                trend=pr.interior)
         probes.append(probe)
 
@@ -299,11 +319,6 @@ def _continue(ws: Workspace, st: _State, params: Parameters, name: str,
             if at_fold is None:
                 raise
             flags[flag] = at_fold
-    # a flag at the top of the branch, or at a crossing, that is not followed
-    top_p = params.vector(top * KMH)
-    raised = set(flags_at(ws, fold[1] if fold else top_x, top_p))
-    if raised - set(flags):
-        raise Fallback(f"flag(s) {', '.join(sorted(raised - set(flags)))} raised anew")
 
     result = _result(ws, st.result, params, crossings, fold, flags, beta_max)
     return result, _State(params, result, crossings, probes, fold, top_x, flags)

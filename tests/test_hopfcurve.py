@@ -114,6 +114,18 @@ def test_the_continuation_sees_an_interval_open_below():
                         abs_tol=TOL)
 
 
+
+def test_a_crossing_followed_out_through_the_top():
+    """Kpx = 1e6 -> 1.1e6 (6-DOF linear, Csx = 6e4): the hunting onset near 673 km/h
+    moves above 700 km/h, the margin at the top turns negative with it, and the point
+    is continued (not searched) with no interval, as the search finds."""
+    pts = [Parameters({"Csx": 6e4, "Kpx": v}) for v in (1e6, 1.1e6)]
+    (first, _), (last, how) = hopfcurve.line(6, "linear", "paper", pts, "Kpx", SPEED_RANGE)
+    assert len(first.intervals) == 1 and first.intervals[0].end_kmh is None
+    assert 650 < first.vcr_kmh < 700
+    assert how == "continuation" and not last.intervals
+    assert not differences(last, _search(6, "linear", pts[-1]))
+
 NUMERIC = ("vcr_kmh", "equilibrium_lost_kmh", "hopf_kmh")
 
 
