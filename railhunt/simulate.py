@@ -166,6 +166,14 @@ def record(sim: timedomain.Simulation, wall_s: float, files: list[str]) -> dict:
     man = kernels.manifest()
     entry = man["modules"].get(k.name, {})
     contacts = sim.flange_contacts()
+    at_start = sim.beyond_at_start()
+    # the first flange contact: at t = 0 where a wheelset starts at or beyond the
+    # clearance (its first crossing is then where it leaves), else the first crossing
+    if at_start:
+        top = max(at_start, key=lambda b: abs(b["y_m"]))
+        first = {"t": 0.0, "state": top["state"], "side": top["side"], "at_start": True}
+    else:
+        first = {**contacts[0], "at_start": False} if contacts else None
     lat = sim.x[:, sim.lateral] if len(sim.t) else np.zeros((0, len(sim.lateral)))
     return {
         "model": {"dof": k.dof, "creep": k.creep, "equations": k.equations,
@@ -186,7 +194,8 @@ def record(sim: timedomain.Simulation, wall_s: float, files: list[str]) -> dict:
         "flange_clearance_m": sim.delta,
         "max_abs_lateral_m": {k.state_names[i]: float(np.abs(lat[:, j]).max(initial=0.0))
                               for j, i in enumerate(sim.lateral)},
-        "first_flange_contact": contacts[0] if contacts else None,
+        "beyond_flange_clearance_at_start": at_start,
+        "first_flange_contact": first,
         "flange_contacts": len(contacts),
         "samples": len(sim.t),
         "columns": ["time_s", "speed_kmh", *k.state_names],
@@ -261,11 +270,20 @@ def summary(sim: timedomain.Simulation, doc: dict) -> str:
     lines.append(f"  largest |lateral displacement|: {top} {lat[top] * 1e3:.4g} mm (flange "
                  f"clearance {sim.delta * 1e3:.4g} mm)")
     first = doc["first_flange_contact"]
-    if first:
-        lines.append(f"  flange clearance reached {doc['flange_contacts']} times, first by "
-                     f"{first['state']} at t = {first['t']:.6g} s"
-                     + (" (outside the tread-contact model)"
-                        if doc["model"]["contact"] == "tread" else ""))
+    outside = " (outside the tread-contact model)" if doc["model"]["contact"] == "tread" else ""
+    n = doc["flange_contacts"]
+    if first and first["at_start"]:
+        crossings = sim.flange_contacts()
+        beyond = ", ".join(f"{b['state']} {b['y_m'] * 1e3:.4g} mm"
+                           for b in doc["beyond_flange_clearance_at_start"])
+        lines.append(f"  at or beyond the flange clearance from the start (t = 0): {beyond}"
+                     + outside + "; "
+                     + (f"then crossed {n} {'time' if n == 1 else 'times'}, first by "
+                        f"{crossings[0]['state']} at t = {crossings[0]['t']:.6g} s"
+                        if crossings else "not crossed after"))
+    elif first:
+        lines.append(f"  flange clearance reached {n} times, first by "
+                     f"{first['state']} at t = {first['t']:.6g} s" + outside)
     d = doc["die_out"]
     if d is not None:
         lines.append(f"  the amplitude of {d['state']} (over {d['window_s']:g} s windows) "

@@ -89,8 +89,21 @@ class Simulation:
                 "speed_kmh": speed, "reason": reason,
                 "state": dict(zip(self.k.state_names, map(float, r.x_end)))}
 
+    def beyond_at_start(self) -> list[dict]:
+        """The wheelsets at or beyond their flange clearance (``|y| >= delta``) in the
+        initial state: in flange contact from t = 0, before any crossing (their first
+        event, if any, is where they leave the clearance)."""
+        out = []
+        for i in self.lateral:
+            y = float(self.x0[int(i)])
+            if abs(y) >= self.delta:
+                out.append({"state": self.k.state_names[int(i)], "y_m": y,
+                            "side": "+delta" if y > 0 else "-delta"})
+        return out
+
     def flange_contacts(self) -> list[dict]:
-        """Each time a wheelset reached its flange clearance ``|y| = delta``."""
+        """Each time a wheelset reached its flange clearance ``|y| = delta`` (from
+        either side: a contact's start and its end are two crossings)."""
         out = []
         for t, j in self.run.events:
             j = int(j)

@@ -231,3 +231,37 @@ def test_from_a_previous_run_continues_it(tmp_path, capsys):
     code, out, err = _cli(["--dof", "6", "--speed", "400", "--duration", "1", "--from",
                            str(tmp_path / "none.csv"), "--out", str(tmp_path / "e")], capsys)
     assert code == 2 and "cannot be read" in err and not (tmp_path / "e").exists()
+
+
+def test_start_beyond_the_clearance_is_not_a_contact_reached_later(tmp_path, capsys):
+    """A wheelset put beyond the flange clearance by --disturb is in contact from t = 0:
+    its first crossing is where it leaves the clearance, and the summary and the JSON
+    say it was beyond from the start, not that the clearance was first reached then. A
+    run that reaches the clearance later still reports that crossing as the first."""
+    out = tmp_path / "o"
+    code, stdout, _ = _cli(["--dof", "6", "--contact", "flange", "--speed", "300",
+                            "--duration", "0.5", "--disturb", "y_w11=0.012", "--out",
+                            str(out)], capsys)
+    assert code == 0
+    doc = json.loads((out / "simulation.json").read_text())
+    delta = doc["flange_clearance_m"]
+    y0 = doc["start"]["initial_state"]["y_w11"]
+    assert y0 > delta
+    assert doc["beyond_flange_clearance_at_start"] == [
+        {"state": "y_w11", "y_m": y0, "side": "+delta"}]
+    assert doc["first_flange_contact"] == {"t": 0.0, "state": "y_w11", "side": "+delta",
+                                           "at_start": True}
+    assert doc["flange_contacts"] >= 1  # its first crossing: leaving the clearance
+    line = next(s for s in stdout.splitlines() if "flange clearance from the start" in s)
+    assert "(t = 0): y_w11 " in line and "then crossed" in line
+    assert "reached" not in stdout
+    # reached after the start: the crossing is the first contact
+    code, stdout, _ = _cli(["--dof", "6", "--contact", "flange", "--speed", "420",
+                            "--duration", "1", "--disturb", "y_w11=0.004", "--out",
+                            str(out)], capsys)
+    doc = json.loads((out / "simulation.json").read_text())
+    first = doc["first_flange_contact"]
+    assert code == 0 and doc["beyond_flange_clearance_at_start"] == []
+    assert first["at_start"] is False and first["t"] > 0
+    assert f"first by {first['state']} at t = {first['t']:.6g} s" in stdout
+    assert "from the start" not in stdout
