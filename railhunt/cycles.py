@@ -15,11 +15,14 @@ flange's), chosen by ``Options.corrector``; everything below is shared. A branch
    does not converge there or falls back onto the equilibrium;
 2. follows the branch by pseudo-arclength (the exact tangent from the bordered
    collocation Jacobian, a step adapted to the Newton iterations, halved on failure),
-   through folds, until it leaves the speed range, returns to the equilibrium (a
-   Hopf point), exceeds ``max_size`` or a ``limit`` (the flange clearance for tread
-   contact: the model no longer holds), its period grows past ``max_period`` times the
-   start's (a homoclinic orbit), or Newton's method fails at the smallest step: each
-   is the branch's ``stop`` with its reason, nothing is continued past it;
+   through folds, until it leaves the speed range, returns to the equilibrium (its
+   size falls below half the start's: at a Hopf point where the equilibrium is smooth
+   there, or, where the small orbit crosses a switching surface, onto an equilibrium
+   on that surface, where it is not smooth and there is no Hopf point), exceeds
+   ``max_size`` or a ``limit`` (the flange clearance for tread contact: the model no
+   longer holds), its period grows past ``max_period`` times the start's (a
+   homoclinic orbit), or Newton's method fails at the smallest step: each is the
+   branch's ``stop`` with its reason, nothing is continued past it;
 3. at each point the Floquet multipliers decide stability (every non-trivial
    multiplier inside the unit circle); a fold (limit point: the tangent's speed
    component changes sign) is located by the secant method on that component; a
@@ -60,7 +63,11 @@ TORUS = "torus"
 
 #: how a branch ends
 STOP_RANGE = "range"
+#: the orbit shrinks onto the equilibrium where it is smooth: a Hopf point
 STOP_HOPF = "hopf"
+#: the orbit shrinks onto the equilibrium where that lies on a switching surface (the
+#: shrinking orbit crosses it): not smooth there, so no Hopf point
+STOP_NONSMOOTH = "nonsmooth"
 STOP_SIZE = "size"
 STOP_LIMIT = "limit"
 STOP_PERIOD = "period"
@@ -102,6 +109,11 @@ class Options:
         surfaces: the switching surfaces ``(index, level)`` of the right-hand side,
             where the shooting flow lands its steps.
         rtol: the shooting flow's integration tolerance.
+        hopf_speeds, hopf_tol: the equilibrium's Hopf points (continuation parameter
+            values; None: not known) and how near one a branch that returns to the
+            equilibrium must end to have reached it.
+        surface_reason: what a switching surface crossed by an orbit that shrinks onto
+            the equilibrium means (said in the stop's reason).
     """
 
     speed_range: tuple[float, float]
@@ -120,6 +132,9 @@ class Options:
     corrector: str = COLLOCATION
     surfaces: tuple = ()
     rtol: float = 1e-9
+    hopf_speeds: tuple[float, ...] | None = None
+    hopf_tol: float = 0.0
+    surface_reason: str = "it lies on a switching surface of the right-hand side"
 
 
 @dataclass(frozen=True)
@@ -382,8 +397,7 @@ class _Follower:
                 return self.branch
             if size < 0.5 * self.start_size and size < self.size(pt.orbit):
                 self.branch.points.append(new)
-                self.stop(STOP_HOPF, "the branch returns to the equilibrium (a Hopf point)",
-                          new.V)
+                self.stop(*self.returned(new), new.V)
                 return self.branch
             if t[-1] * tn[-1] < 0:
                 fold = None if corner else self.fold(z, t, ds, tn[-1])
@@ -394,6 +408,26 @@ class _Follower:
             self.branch.points.append(new)
             z, t, pt = zn, tn, new
             ds = min(opt.ds_max, ds * 1.5) if it <= 3 else (ds / 2 if it >= 6 else ds)
+
+    def returned(self, pt: CyclePoint) -> tuple[str, str]:
+        """The stop and its reason of a branch whose orbit ``pt`` shrinks onto the
+        equilibrium: at a Hopf point the equilibrium is known to have near ``pt.V``; else
+        where the orbit crosses a switching surface, onto an equilibrium on it (not
+        smooth there: no Hopf point, the orbit is born where the equilibrium meets the
+        surface); else, the equilibrium being smooth there, at a Hopf point (one not
+        among those known, if any are)."""
+        opt = self.opt
+        known = opt.hopf_speeds
+        if known and min(abs(pt.V - v) for v in known) <= opt.hopf_tol:
+            return STOP_HOPF, "the branch returns to the equilibrium (a Hopf point)"
+        y = pt.orbit.sample()
+        if any(y[:, i].min() < level < y[:, i].max() for i, level in opt.surfaces):
+            return STOP_NONSMOOTH, ("the orbit shrinks onto the equilibrium where it is "
+                                    f"not smooth ({opt.surface_reason}): no Hopf point")
+        if known is None:
+            return STOP_HOPF, "the branch returns to the equilibrium (a Hopf point)"
+        return STOP_HOPF, ("the branch returns to the equilibrium where it is smooth (a "
+                           "Hopf point, though none of those found is near)")
 
     def past_corner(self, z: np.ndarray, t: np.ndarray, pt: CyclePoint):
         """A step across a corner of the branch, where no step along the tangent
@@ -552,7 +586,7 @@ def lowest_stable(branches: list[Branch]) -> LowestStable:
                 continue
             if p.special == FOLD:
                 at = FOLD
-            elif i == len(pts) - 1 and br.stop != STOP_HOPF:
+            elif i == len(pts) - 1 and br.stop not in (STOP_HOPF, STOP_NONSMOOTH):
                 at = "branch stop"
             elif i == 0:
                 at = "hopf"

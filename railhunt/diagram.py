@@ -287,10 +287,20 @@ def hopf_points(result: CriticalResult) -> list[Crossing]:
     return sorted(out, key=lambda c: c.speed_kmh)
 
 
+def hopf_speeds(result: CriticalResult) -> list[float]:
+    """The speeds (km/h) of every crossing of a complex pair, refined or not: the
+    equilibrium's Hopf points, where a branch can end (not where a wheelset meets the
+    flange and the eigenvalues jump across the axis, nor a real eigenvalue's)."""
+    return sorted(c.speed_kmh for iv in result.intervals for c in (iv.onset, iv.end)
+                  if c is not None and c.omega is not None)
+
+
 def options(k: kernels.Kernels, params: Parameters, speed_range, omega: float,
-            mesh: Mesh) -> cycles.Options:
+            mesh: Mesh, hopf_kmh=None) -> cycles.Options:
     """The continuation's scales and bounds for the vehicle: coordinates by the flange
-    clearance, rates by the clearance times the Hopf frequency, speed by 10 km/h."""
+    clearance, rates by the clearance times the Hopf frequency, speed by 10 km/h;
+    ``hopf_kmh`` the equilibrium's Hopf points (km/h; None: not known), which a branch
+    that returns to the equilibrium within ``SAME_HOPF_KMH`` of one has reached."""
     ws = Workspace(k)
     delta = float(params.values["delta"])
     nc = k.n_coords
@@ -305,7 +315,10 @@ def options(k: kernels.Kernels, params: Parameters, speed_range, omega: float,
                      "contact is needed to follow it)",
         max_size=FLANGE_SIZE, mesh=mesh,
         corrector=cycles.SHOOTING if flange else cycles.COLLOCATION,
-        surfaces=tuple(timedomain.flange_surfaces(ws, params.vector(0.0))) if flange else ())
+        surfaces=tuple(timedomain.flange_surfaces(ws, params.vector(0.0))) if flange else (),
+        hopf_speeds=None if hopf_kmh is None else tuple(v * KMH for v in hopf_kmh),
+        hopf_tol=SAME_HOPF_KMH * KMH,
+        surface_reason="a flange contact starts or ends")
 
 
 def diagram(k: kernels.Kernels, params: Parameters, speed_range: tuple[float, float],
@@ -321,6 +334,7 @@ def diagram(k: kernels.Kernels, params: Parameters, speed_range: tuple[float, fl
     """
     mesh = mesh or Mesh.uniform(INTERVALS, DEGREE)
     hopf = hopf_points(result)
+    pairs = hopf_speeds(result)
     eq, eq_end = equilibrium_branch(k, params, speed_range, [c.speed_kmh for c in hopf])
     branches: list[cycles.Branch] = []
     of_hopf: list[int | None] = [None] * len(hopf)
@@ -331,7 +345,7 @@ def diagram(k: kernels.Kernels, params: Parameters, speed_range: tuple[float, fl
         start = cycles.HopfStart(pt.speed_kmh * KMH, pt.omega, pt.x, pt.q, float(c.l1),
                                  f"{pt.speed_kmh:.2f} km/h")
         br = cycles.follow(k, params.vector(pt.speed_kmh * KMH), start,
-                           options(k, params, speed_range, pt.omega, mesh))
+                           options(k, params, speed_range, pt.omega, mesh, pairs))
         branches.append(br)
         of_hopf[i] = len(branches) - 1
         if br.stop == cycles.STOP_HOPF and br.stop_V is not None:

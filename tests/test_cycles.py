@@ -174,3 +174,37 @@ def test_inaccurate_multipliers_do_not_decide_the_lowest_stable_speed(bautin):
     branch = cycles.Branch(START, bautin.points + [shaky], bautin.stop)
     low = cycles.lowest_stable([branch])
     assert low.V == pytest.approx(fold.V) and low.at == cycles.FOLD
+
+
+def test_a_branch_that_returns_to_the_equilibrium_says_how():
+    """An orbit that shrinks onto the equilibrium ends the branch at a Hopf point only
+    where one is known there, or the equilibrium is smooth there: an orbit across a
+    switching surface shrinks onto an equilibrium on that surface, with no Hopf point."""
+    mesh = Mesh.uniform(8, 4)
+    orbit = Orbit(Oscillator.orbit(mesh.times, 0.01), 2 * math.pi, np.array([0.5]), mesh)
+    pt = cycles.CyclePoint(0.5, 2 * math.pi, 0.01, math.nan, np.ones(6), True, "", orbit)
+    y = orbit.sample()[:, 0]
+    inside = (0, float(y.min() + 0.25 * np.ptp(y)))  # a surface the orbit crosses
+    outside = (0, float(y.max() + 0.01))
+
+    def returned(**kw):
+        opt = cycles.Options((-1.0, 1.0), np.ones(Oscillator.n_states), mesh=mesh, **kw)
+        return cycles._Follower(Oscillator, np.array([0.5]), START, opt).returned(pt)
+
+    # not smooth there, and no Hopf point near: not a Hopf point
+    stop, reason = returned(surfaces=(outside, inside), hopf_speeds=(0.0,), hopf_tol=0.1,
+                            surface_reason="a contact starts or ends")
+    assert stop == cycles.STOP_NONSMOOTH and "no Hopf point" in reason
+    assert "not smooth (a contact starts or ends)" in reason
+    # a known Hopf point there
+    assert returned(surfaces=(inside,), hopf_speeds=(0.45,), hopf_tol=0.1)[0] == cycles.STOP_HOPF
+    # smooth there: a Hopf point, known or not
+    assert returned(surfaces=(outside,))[0] == cycles.STOP_HOPF
+    stop, reason = returned(surfaces=(outside,), hopf_speeds=(0.0,), hopf_tol=0.1)
+    assert stop == cycles.STOP_HOPF and "none of those found is near" in reason
+    # a branch that ends on the equilibrium was followed to its end: a stable last point
+    # is not an upper bound ("branch stop"), as where Newton's method fails
+    from dataclasses import replace
+    pts = [replace(pt, V=0.6, stable=False), pt]
+    assert cycles.lowest_stable([cycles.Branch(START, pts, cycles.STOP_NONSMOOTH)]).at == "point"
+    assert cycles.lowest_stable([cycles.Branch(START, pts, cycles.STOP_NEWTON)]).at == "branch stop"

@@ -133,3 +133,27 @@ def test_ramp_that_does_not_decrease_is_refused():
     for args in ((0.0, None, None), (-1.0, None, None), (1.0, 350.0, 360.0)):
         with pytest.raises(ParameterError):
             rampcheck.check_rate(*args)
+
+
+def test_branch_that_shrinks_onto_the_flange_contact_of_the_equilibrium_is_no_hopf_point():
+    """The 6-DOF flange branch shrinks back onto the equilibrium near 461 km/h, where a
+    wheelset of the equilibrium reaches its flange (the search's interval ends there in
+    a jump of the eigenvalues, not a Hopf point): the small orbits cross the flange
+    surface, and the stop says the equilibrium is not smooth there, not "a Hopf point"."""
+    d = diagram.compute(6, "nonlinear", Parameters(), (350.0, 480.0), contact="flange")
+    br = d.branches[0]
+    assert br.stop == cycles.STOP_NONSMOOTH, br.reason
+    assert "not smooth (a flange contact starts or ends): no Hopf point" in br.reason
+    assert "Hopf point)" not in br.reason
+    end = d.search.intervals[0].end
+    assert end.criticality == "non-smooth" and end.omega is None
+    assert 0 < end.speed_kmh - br.stop_V / KMH < 2.0
+    assert all(abs(br.stop_V / KMH - c.speed_kmh) > 50 for c in d.hopf)
+    # the last orbit is small and crosses a flange surface
+    last = br.points[-1]
+    y = last.orbit.sample()[:, Workspace(d.k).lateral]
+    assert last.amplitude < 0.05 * d.delta
+    assert any(lo < d.delta < hi for lo, hi in zip(y.min(axis=0), y.max(axis=0)))
+    doc = d.as_dict()
+    assert doc["branches"][0]["stop"] == "nonsmooth"
+    assert "no Hopf point" in d.summary()
