@@ -21,8 +21,12 @@ flange's), chosen by ``Options.corrector``; everything below is shared. A branch
    on that surface, where it is not smooth and there is no Hopf point), exceeds
    ``max_size`` or a ``limit`` (the flange clearance for tread contact: the model no
    longer holds), its period grows past ``max_period`` times the start's (a
-   homoclinic orbit), or Newton's method fails at the smallest step: each is the
-   branch's ``stop`` with its reason, nothing is continued past it;
+   homoclinic orbit), Newton's method fails at the smallest step, or every step runs
+   back onto the part of the branch already followed: each is the branch's ``stop``
+   with its reason, nothing is continued past it. A step whose orbit lies on the part
+   already followed (Newton's method from a long step converged on an earlier part
+   lying close, or a corner was passed the way back) is refused like a failed one, so
+   no part is followed, and no fold or period doubling listed, twice;
 3. at each point the Floquet multipliers decide stability (every non-trivial
    multiplier inside the unit circle); a fold (limit point: the tangent's speed
    component changes sign) is located by the secant method on that component; a
@@ -51,6 +55,10 @@ UNSTABLE_TOL = 1e-6
 #: inaccurate to decide its stability (the mesh does not resolve a kink on the orbit)
 RELIABLE = 1e-3
 FOLD_ITER = 12
+#: a step whose orbit lies within this fraction of the step of the part of the branch
+#: already followed (in :meth:`_Follower.signature`, which does not depend on the orbit's
+#: phase) has run back onto it: refused, so no part is followed twice
+RETRACE = 0.05
 
 #: the correctors
 COLLOCATION, SHOOTING = "collocation", "shooting"
@@ -74,6 +82,9 @@ STOP_PERIOD = "period"
 STOP_NEWTON = "newton"
 STOP_POINTS = "points"
 STOP_START = "start"
+#: every step from the last point runs back onto the part of the branch already
+#: followed (near grazing flange contacts the branch can wind back past itself)
+STOP_RETRACE = "retrace"
 
 
 @dataclass(frozen=True)
@@ -250,6 +261,10 @@ def growth_rate_slope(k, p: np.ndarray, start: HopfStart) -> float:
     return (re[0] - re[1]) / (2 * h)
 
 
+class _Retraced(CollocationError):
+    """A step ran back onto the part of the branch already followed."""
+
+
 class _Follower:
     """The continuation of one branch (see module doc)."""
 
@@ -265,6 +280,7 @@ class _Follower:
         else:
             raise ValueError(f"unknown corrector {opt.corrector!r}")
         self.branch = Branch(start)
+        self.path: list[np.ndarray] = []  # the signature of every point, in order
 
     # --- one orbit -----------------------------------------------------------------
 
@@ -351,6 +367,7 @@ class _Follower:
                       self.start.V)
             return self.branch
         self.branch.points.append(pt)
+        self.path.append(self.signature(pt.orbit))
         ds = DS_START
         lo, hi = opt.speed_range
         while True:
@@ -361,11 +378,18 @@ class _Follower:
             try:
                 zn, it, lu = self.corrector(z, t, ds)
                 tn = col.tangent_from(lu)
+                if self.retraces(col.unpack(zn, self.p)):
+                    raise _Retraced("the step runs back onto the part of the branch "
+                                    "already followed")
             except CollocationError as exc:
                 ds /= 2
                 if ds >= DS_MIN:
                     continue
                 got = self.past_corner(z, t, pt)
+                if got is None and isinstance(exc, _Retraced):
+                    self.stop(STOP_RETRACE, "every step from the last point runs back onto "
+                              "the part of the branch already followed", pt.V)
+                    return self.branch
                 if got is None:
                     self.stop(STOP_NEWTON, "Newton's method failed after the last point, "
                               f"at the smallest step ({exc})", pt.V)
@@ -406,6 +430,7 @@ class _Follower:
                 self.branch.points.append(fold)
             self._bifurcations(pt, new)
             self.branch.points.append(new)
+            self.path.append(self.signature(new.orbit))
             z, t, pt = zn, tn, new
             ds = min(opt.ds_max, ds * 1.5) if it <= 3 else (ds / 2 if it >= 6 else ds)
 
@@ -439,8 +464,9 @@ class _Follower:
         it came; a step in the speed back; and a step that grows the orbit's
         oscillating part ``d`` (the orbit minus its mean), these two closed by
         ``<d, z - z_prev> = ds`` for a few ``ds``. An orbit smaller than the last is
-        refused (that is the way back along the branch). Returns (z, iterations,
-        tangent) or None."""
+        refused (that is the way back along the branch), and so is one on the part
+        already followed (:meth:`retraces`). Returns (z, iterations, tangent) or
+        None."""
         col = self.col
         back = np.zeros(len(z))
         back[-1] = -math.copysign(1.0, t[-1])
@@ -457,7 +483,8 @@ class _Follower:
                     zn, it, _ = col.solve(z0, self.p, z, _fixed_speed(z0[-1]), max_iter=30)
                 except CollocationError:
                     continue
-                if self.size(col.unpack(zn, self.p)) >= size * (1 - 1e-9):
+                orbit = col.unpack(zn, self.p)
+                if self.size(orbit) >= size * (1 - 1e-9) and not self.retraces(orbit):
                     return zn, it, col.tangent(zn, self.p, z, back)
         for d in (back, grow):
             d = d / col.norm(d)
@@ -467,9 +494,39 @@ class _Follower:
                 except CollocationError:
                     continue
                 # not the way back along the branch (smaller orbits)
-                if self.size(col.unpack(zn, self.p)) >= size * (1 - 1e-9):
+                orbit = col.unpack(zn, self.p)
+                if self.size(orbit) >= size * (1 - 1e-9) and not self.retraces(orbit):
                     return zn, it, col.tangent(zn, self.p, z, d)
         return None
+
+    def signature(self, orbit: Orbit) -> np.ndarray:
+        """The orbit as the continuation compares it with the branch so far, whatever
+        its phase: the speed and the period in their scales, and each state's largest
+        and smallest value over the orbit in its scale."""
+        opt = self.opt
+        y = orbit.sample()
+        return np.concatenate([[orbit.V / opt.speed_scale, orbit.T / self.T0],
+                               y.max(axis=0) / opt.state_scale,
+                               y.min(axis=0) / opt.state_scale])
+
+    def retraces(self, orbit: Orbit) -> bool:
+        """Whether a step to ``orbit`` from the last point ran back onto the part of
+        the branch already followed: its signature within ``RETRACE`` times the step
+        (in signatures) of the polygon through the points so far. A step forward, or
+        past a corner onto another part, ends about a step or more off it; Newton's
+        method converged on an earlier part lying close (a long step near grazing
+        contacts), or a corner passed the way back, ends on it."""
+        if len(self.path) < 2:
+            return False
+        s = self.signature(orbit)
+        P = np.asarray(self.path)
+        A, AB = P[:-1], np.diff(P, axis=0)
+        AP = s - A
+        den = np.einsum("ij,ij->i", AB, AB)
+        c = np.clip(np.einsum("ij,ij->i", AP, AB) / np.where(den > 0, den, 1.0), 0.0, 1.0)
+        D = AP - c[:, None] * AB
+        dist = math.sqrt(float(np.min(np.einsum("ij,ij->i", D, D))))
+        return dist < RETRACE * float(np.linalg.norm(s - P[-1]))
 
     def fold(self, z: np.ndarray, t: np.ndarray, ds: float, gb: float
              ) -> CyclePoint | None:

@@ -157,3 +157,37 @@ def test_branch_that_shrinks_onto_the_flange_contact_of_the_equilibrium_is_no_ho
     doc = d.as_dict()
     assert doc["branches"][0]["stop"] == "nonsmooth"
     assert "no Hopf point" in d.summary()
+
+
+def test_20dof_flange_branch_follows_no_part_twice():
+    """Past its fold at 389.84 km/h the 20-DOF flange branch runs down a part lying close
+    to the one it came up (wheelsets graze the flange there). A long step's Newton
+    iteration converged on that earlier part (from 384.51 to 379.19 km/h, the period
+    from 0.591 to 0.513 s), and the branch ran back over it towards its corner at
+    372.556 km/h, listing the period doublings there again a few 1e-3 km/h from the
+    first (372.5651 and 372.5603 beside 372.5570; on the whole branch the corner and the
+    fold too: 372.556045 and 372.556532, 389.836640 twice). A step onto the part
+    already followed is refused: the branch goes on down to its next corner (near
+    383.72 km/h, the period still about 0.59 s) and lists each once. The first 80
+    points (about 20 s warm)."""
+    from railhunt.critical import search
+    params = Parameters()
+    result = search(20, "nonlinear", params, (340.0, 395.0), contact="flange")
+    c = diagram.hopf_points(result)[0]
+    pt = c.point
+    k = kernels.load(20, "nonlinear", contact="flange")
+    start = cycles.HopfStart(pt.speed_kmh * KMH, pt.omega, pt.x, pt.q, float(c.l1))
+    opt = replace(diagram.options(k, params, (340.0, 395.0), pt.omega, diagram.Mesh.uniform(),
+                                  diagram.hopf_speeds(result)), max_points=80)
+    br = cycles.follow(k, params.vector(start.V), start, opt)
+
+    def count(kind, v, tol):
+        return sum(abs(p.V / KMH - v) <= tol for p in br.of_kind(kind))
+    assert count(cycles.FOLD, 372.556, 0.005) == 1
+    assert count(cycles.FOLD, 389.8366, 0.005) == 1
+    assert count(cycles.PERIOD_DOUBLING, 372.557, 0.02) == 1
+    fold = next(p for p in br.of_kind(cycles.FOLD) if abs(p.V / KMH - 389.8366) <= 0.005)
+    after = [p for p in br.points[br.points.index(fold):] if not p.special]
+    # down the part past the fold, not back on the one it came up (period 0.50-0.58 s)
+    assert any(p.V / KMH < 384.0 and p.T > 0.585 for p in after)
+    assert all(p.T > 0.57 for p in after)
