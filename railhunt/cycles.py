@@ -15,11 +15,18 @@ flange's), chosen by ``Options.corrector``; everything below is shared. A branch
    does not converge there or falls back onto the equilibrium;
 2. follows the branch by pseudo-arclength (the exact tangent from the bordered
    collocation Jacobian, a step adapted to the Newton iterations, halved on failure),
-   through folds, until it leaves the speed range, returns to the equilibrium (a
-   Hopf point), exceeds ``max_size`` or a ``limit`` (the flange clearance for tread
-   contact: the model no longer holds), its period grows past ``max_period`` times the
-   start's (a homoclinic orbit), or Newton's method fails at the smallest step: each
-   is the branch's ``stop`` with its reason, nothing is continued past it;
+   through folds, until it leaves the speed range, returns to the equilibrium (its
+   size falls below half the start's: at a Hopf point where the equilibrium is smooth
+   there, or, where the small orbit crosses a switching surface, onto an equilibrium
+   on that surface, where it is not smooth and there is no Hopf point), exceeds
+   ``max_size`` or a ``limit`` (the flange clearance for tread contact: the model no
+   longer holds), its period grows past ``max_period`` times the start's (a
+   homoclinic orbit), Newton's method fails at the smallest step, or every step runs
+   back onto the part of the branch already followed: each is the branch's ``stop``
+   with its reason, nothing is continued past it. A step whose orbit lies on the part
+   already followed (Newton's method from a long step converged on an earlier part
+   lying close, or a corner was passed the way back) is refused like a failed one, so
+   no part is followed, and no fold or period doubling listed, twice;
 3. at each point the Floquet multipliers decide stability (every non-trivial
    multiplier inside the unit circle); a fold (limit point: the tangent's speed
    component changes sign) is located by the secant method on that component; a
@@ -48,6 +55,10 @@ UNSTABLE_TOL = 1e-6
 #: inaccurate to decide its stability (the mesh does not resolve a kink on the orbit)
 RELIABLE = 1e-3
 FOLD_ITER = 12
+#: a step whose orbit lies within this fraction of the step of the part of the branch
+#: already followed (in :meth:`_Follower.signature`, which does not depend on the orbit's
+#: phase) has run back onto it: refused, so no part is followed twice
+RETRACE = 0.05
 
 #: the correctors
 COLLOCATION, SHOOTING = "collocation", "shooting"
@@ -60,13 +71,20 @@ TORUS = "torus"
 
 #: how a branch ends
 STOP_RANGE = "range"
+#: the orbit shrinks onto the equilibrium where it is smooth: a Hopf point
 STOP_HOPF = "hopf"
+#: the orbit shrinks onto the equilibrium where that lies on a switching surface (the
+#: shrinking orbit crosses it): not smooth there, so no Hopf point
+STOP_NONSMOOTH = "nonsmooth"
 STOP_SIZE = "size"
 STOP_LIMIT = "limit"
 STOP_PERIOD = "period"
 STOP_NEWTON = "newton"
 STOP_POINTS = "points"
 STOP_START = "start"
+#: every step from the last point runs back onto the part of the branch already
+#: followed (near grazing flange contacts the branch can wind back past itself)
+STOP_RETRACE = "retrace"
 
 
 @dataclass(frozen=True)
@@ -102,6 +120,11 @@ class Options:
         surfaces: the switching surfaces ``(index, level)`` of the right-hand side,
             where the shooting flow lands its steps.
         rtol: the shooting flow's integration tolerance.
+        hopf_speeds, hopf_tol: the equilibrium's Hopf points (continuation parameter
+            values; None: not known) and how near one a branch that returns to the
+            equilibrium must end to have reached it.
+        surface_reason: what a switching surface crossed by an orbit that shrinks onto
+            the equilibrium means (said in the stop's reason).
     """
 
     speed_range: tuple[float, float]
@@ -120,6 +143,9 @@ class Options:
     corrector: str = COLLOCATION
     surfaces: tuple = ()
     rtol: float = 1e-9
+    hopf_speeds: tuple[float, ...] | None = None
+    hopf_tol: float = 0.0
+    surface_reason: str = "it lies on a switching surface of the right-hand side"
 
 
 @dataclass(frozen=True)
@@ -235,6 +261,10 @@ def growth_rate_slope(k, p: np.ndarray, start: HopfStart) -> float:
     return (re[0] - re[1]) / (2 * h)
 
 
+class _Retraced(CollocationError):
+    """A step ran back onto the part of the branch already followed."""
+
+
 class _Follower:
     """The continuation of one branch (see module doc)."""
 
@@ -250,6 +280,7 @@ class _Follower:
         else:
             raise ValueError(f"unknown corrector {opt.corrector!r}")
         self.branch = Branch(start)
+        self.path: list[np.ndarray] = []  # the signature of every point, in order
 
     # --- one orbit -----------------------------------------------------------------
 
@@ -336,6 +367,7 @@ class _Follower:
                       self.start.V)
             return self.branch
         self.branch.points.append(pt)
+        self.path.append(self.signature(pt.orbit))
         ds = DS_START
         lo, hi = opt.speed_range
         while True:
@@ -346,11 +378,18 @@ class _Follower:
             try:
                 zn, it, lu = self.corrector(z, t, ds)
                 tn = col.tangent_from(lu)
+                if self.retraces(col.unpack(zn, self.p)):
+                    raise _Retraced("the step runs back onto the part of the branch "
+                                    "already followed")
             except CollocationError as exc:
                 ds /= 2
                 if ds >= DS_MIN:
                     continue
                 got = self.past_corner(z, t, pt)
+                if got is None and isinstance(exc, _Retraced):
+                    self.stop(STOP_RETRACE, "every step from the last point runs back onto "
+                              "the part of the branch already followed", pt.V)
+                    return self.branch
                 if got is None:
                     self.stop(STOP_NEWTON, "Newton's method failed after the last point, "
                               f"at the smallest step ({exc})", pt.V)
@@ -382,8 +421,7 @@ class _Follower:
                 return self.branch
             if size < 0.5 * self.start_size and size < self.size(pt.orbit):
                 self.branch.points.append(new)
-                self.stop(STOP_HOPF, "the branch returns to the equilibrium (a Hopf point)",
-                          new.V)
+                self.stop(*self.returned(new), new.V)
                 return self.branch
             if t[-1] * tn[-1] < 0:
                 fold = None if corner else self.fold(z, t, ds, tn[-1])
@@ -392,8 +430,29 @@ class _Follower:
                 self.branch.points.append(fold)
             self._bifurcations(pt, new)
             self.branch.points.append(new)
+            self.path.append(self.signature(new.orbit))
             z, t, pt = zn, tn, new
             ds = min(opt.ds_max, ds * 1.5) if it <= 3 else (ds / 2 if it >= 6 else ds)
+
+    def returned(self, pt: CyclePoint) -> tuple[str, str]:
+        """The stop and its reason of a branch whose orbit ``pt`` shrinks onto the
+        equilibrium: at a Hopf point the equilibrium is known to have near ``pt.V``; else
+        where the orbit crosses a switching surface, onto an equilibrium on it (not
+        smooth there: no Hopf point, the orbit is born where the equilibrium meets the
+        surface); else, the equilibrium being smooth there, at a Hopf point (one not
+        among those known, if any are)."""
+        opt = self.opt
+        known = opt.hopf_speeds
+        if known and min(abs(pt.V - v) for v in known) <= opt.hopf_tol:
+            return STOP_HOPF, "the branch returns to the equilibrium (a Hopf point)"
+        y = pt.orbit.sample()
+        if any(y[:, i].min() < level < y[:, i].max() for i, level in opt.surfaces):
+            return STOP_NONSMOOTH, ("the orbit shrinks onto the equilibrium where it is "
+                                    f"not smooth ({opt.surface_reason}): no Hopf point")
+        if known is None:
+            return STOP_HOPF, "the branch returns to the equilibrium (a Hopf point)"
+        return STOP_HOPF, ("the branch returns to the equilibrium where it is smooth (a "
+                           "Hopf point, though none of those found is near)")
 
     def past_corner(self, z: np.ndarray, t: np.ndarray, pt: CyclePoint):
         """A step across a corner of the branch, where no step along the tangent
@@ -405,8 +464,9 @@ class _Follower:
         it came; a step in the speed back; and a step that grows the orbit's
         oscillating part ``d`` (the orbit minus its mean), these two closed by
         ``<d, z - z_prev> = ds`` for a few ``ds``. An orbit smaller than the last is
-        refused (that is the way back along the branch). Returns (z, iterations,
-        tangent) or None."""
+        refused (that is the way back along the branch), and so is one on the part
+        already followed (:meth:`retraces`). Returns (z, iterations, tangent) or
+        None."""
         col = self.col
         back = np.zeros(len(z))
         back[-1] = -math.copysign(1.0, t[-1])
@@ -423,7 +483,8 @@ class _Follower:
                     zn, it, _ = col.solve(z0, self.p, z, _fixed_speed(z0[-1]), max_iter=30)
                 except CollocationError:
                     continue
-                if self.size(col.unpack(zn, self.p)) >= size * (1 - 1e-9):
+                orbit = col.unpack(zn, self.p)
+                if self.size(orbit) >= size * (1 - 1e-9) and not self.retraces(orbit):
                     return zn, it, col.tangent(zn, self.p, z, back)
         for d in (back, grow):
             d = d / col.norm(d)
@@ -433,9 +494,39 @@ class _Follower:
                 except CollocationError:
                     continue
                 # not the way back along the branch (smaller orbits)
-                if self.size(col.unpack(zn, self.p)) >= size * (1 - 1e-9):
+                orbit = col.unpack(zn, self.p)
+                if self.size(orbit) >= size * (1 - 1e-9) and not self.retraces(orbit):
                     return zn, it, col.tangent(zn, self.p, z, d)
         return None
+
+    def signature(self, orbit: Orbit) -> np.ndarray:
+        """The orbit as the continuation compares it with the branch so far, whatever
+        its phase: the speed and the period in their scales, and each state's largest
+        and smallest value over the orbit in its scale."""
+        opt = self.opt
+        y = orbit.sample()
+        return np.concatenate([[orbit.V / opt.speed_scale, orbit.T / self.T0],
+                               y.max(axis=0) / opt.state_scale,
+                               y.min(axis=0) / opt.state_scale])
+
+    def retraces(self, orbit: Orbit) -> bool:
+        """Whether a step to ``orbit`` from the last point ran back onto the part of
+        the branch already followed: its signature within ``RETRACE`` times the step
+        (in signatures) of the polygon through the points so far. A step forward, or
+        past a corner onto another part, ends about a step or more off it; Newton's
+        method converged on an earlier part lying close (a long step near grazing
+        contacts), or a corner passed the way back, ends on it."""
+        if len(self.path) < 2:
+            return False
+        s = self.signature(orbit)
+        P = np.asarray(self.path)
+        A, AB = P[:-1], np.diff(P, axis=0)
+        AP = s - A
+        den = np.einsum("ij,ij->i", AB, AB)
+        c = np.clip(np.einsum("ij,ij->i", AP, AB) / np.where(den > 0, den, 1.0), 0.0, 1.0)
+        D = AP - c[:, None] * AB
+        dist = math.sqrt(float(np.min(np.einsum("ij,ij->i", D, D))))
+        return dist < RETRACE * float(np.linalg.norm(s - P[-1]))
 
     def fold(self, z: np.ndarray, t: np.ndarray, ds: float, gb: float
              ) -> CyclePoint | None:
@@ -552,7 +643,7 @@ def lowest_stable(branches: list[Branch]) -> LowestStable:
                 continue
             if p.special == FOLD:
                 at = FOLD
-            elif i == len(pts) - 1 and br.stop != STOP_HOPF:
+            elif i == len(pts) - 1 and br.stop not in (STOP_HOPF, STOP_NONSMOOTH):
                 at = "branch stop"
             elif i == 0:
                 at = "hopf"
