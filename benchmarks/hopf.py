@@ -19,6 +19,30 @@ def _median_ms(fn, repeats: int) -> float:
     return statistics.median(out)
 
 
+class _eigen_timer:
+    """Times the guard's eigenvalue computations (``hopfsystem.probe_margin`` and
+    ``next_eigenvalue``) while it is entered: ``seconds`` so far."""
+
+    def __enter__(self):
+        from railhunt import hopfsystem as hs
+        self.hs, self.run, self.seconds = hs, hs.run, 0.0
+        timed = {hs.probe_margin, hs.next_eigenvalue}
+
+        def run(fn, *args):
+            if fn not in timed:
+                return self.run(fn, *args)
+            t = time.perf_counter()
+            try:
+                return self.run(fn, *args)
+            finally:
+                self.seconds += time.perf_counter() - t
+        hs.run = run
+        return self
+
+    def __exit__(self, *exc):
+        self.hs.run = self.run
+
+
 def _extras(rep, repeats: int) -> None:
     """What each Hopf-specific step of a search costs (20-DOF nonlinear, the Appendix
     curve, warm): Newton's method on the Hopf system from the march's bracket, l1, the
@@ -106,17 +130,19 @@ def bench_hopf(rep, quick: bool) -> None:
     for d, c in models:  # warm both
         list(hopfcurve.line(d, c, "paper", pts[:3], "Kpx", (10.0, 700.0)))
     t = time.perf_counter()
-    continued, t_cont, t_fallback = 0, 0.0, 0.0
-    for d, c in models:
-        t_item = time.perf_counter()
-        for _, how in hopfcurve.line(d, c, "paper", pts, "Kpx", (10.0, 700.0)):
-            now = time.perf_counter()
-            if how == "continuation":
-                continued += 1
-                t_cont += now - t_item
-            else:  # a full search (the line's first point, or a fallback after a try)
-                t_fallback += now - t_item
-            t_item = now
+    continued, t_cont, t_fallback, t_eig = 0, 0.0, 0.0, 0.0
+    with _eigen_timer() as eig:
+        for d, c in models:
+            t_item, e_item = time.perf_counter(), eig.seconds
+            for _, how in hopfcurve.line(d, c, "paper", pts, "Kpx", (10.0, 700.0)):
+                now = time.perf_counter()
+                if how == "continuation":
+                    continued += 1
+                    t_cont += now - t_item
+                    t_eig += eig.seconds - e_item
+                else:  # a full search (the line's first point, or a fallback after a try)
+                    t_fallback += now - t_item
+                t_item, e_item = now, eig.seconds
     tc = time.perf_counter() - t
     t = time.perf_counter()
     for d, c in models:
@@ -134,6 +160,12 @@ def bench_hopf(rep, quick: bool) -> None:
     rep.add("sweep_searched_points", searched, "points",
             f"of {total}: each line's first and where the guard falls back (the try "
             f"included: {1e3 * t_fallback / max(searched, 1):.2f} ms each)")
+    rep.add("sweep_continued_eigen_ms", 1e3 * t_eig / max(continued, 1), "ms",
+            "of a continued point: its guard's eigenvalue computations (probes, their "
+            "relocation, the next eigenvalue at each crossing)")
+    rep.add("sweep_continuation_ceiling", ts / (t_fallback + t_eig), "x",
+            "the speedup were a continued point nothing but its guard's eigenvalue "
+            "computations (the searched points as now)")
     # were every search k times faster and the continued points not at all (their work
     # is equilibria, eigenvalues and the Hopf system, not the march):
     for k in (4,):
