@@ -166,6 +166,9 @@ def bench_hopf(rep, quick: bool) -> None:
     rep.add("sweep_continuation_ceiling", ts / (t_fallback + t_eig), "x",
             "the speedup were a continued point nothing but its guard's eigenvalue "
             "computations (the searched points as now)")
+    rep.add("sweep_continuation_ceiling_free", ts / t_fallback, "x",
+            "the speedup were the continued points free: the searched points alone (each "
+            "line's first and the guard's fallbacks, with their tries)")
     # were every search k times faster and the continued points not at all (their work
     # is equilibria, eigenvalues and the Hopf system, not the march):
     for k in (4,):
