@@ -1,14 +1,33 @@
 """Shared helpers of the tests: seeded random states and parameters in physical ranges,
 random designs and the dense scan the search is checked against (also used by
-``benchmarks/guard.py``)."""
+``benchmarks/guard.py``), and :func:`spawn`, the start of every child process a test
+signals."""
 
 from __future__ import annotations
+
+import signal
+import subprocess
 
 import numpy as np
 
 from railhunt import kernels, march
 from railhunt.analysis import Workspace
 from railhunt.params import KMH, Parameters
+
+
+def _sigint_default() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def spawn(args, **kwargs) -> subprocess.Popen:
+    """``subprocess.Popen(args, **kwargs)`` with SIGINT at its default in the child.
+
+    A test run started with SIGINT ignored (``nohup make test &``, a background job of a
+    non-interactive shell) passes "ignore" on to its children, and Python then installs
+    no KeyboardInterrupt handler: a test's Ctrl-C would not reach the command at all.
+    Every test that sends a signal to a child process starts it here."""
+    return subprocess.Popen(args, preexec_fn=_sigint_default, **kwargs)
+
 
 _RANGES = {"y": 0.01, "z": 0.05, "phi": 0.01, "psi": 0.005, "theta": 0.005}
 

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import pytest
 
+from helpers import spawn
 from railhunt import distributed as rd
 from railhunt import journal, kernels, sample, sourcehash, sweep
 from test_sweep_misuse import (BIG, BIG_POINTS, HANG_GUARD, _check_journal, _end, _start,
@@ -59,9 +60,9 @@ def _lines(path: Path) -> int:
 
 def _sweep_process(argv: list[str], out: Path) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=str(REPO))
-    return subprocess.Popen([sys.executable, "-m", "railhunt.sweep", *argv, "--out", str(out)],
-                            cwd=REPO, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    return spawn([sys.executable, "-m", "railhunt.sweep", *argv, "--out", str(out)], cwd=REPO,
+                 env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                 start_new_session=True)
 
 
 def _wait_lines(proc: subprocess.Popen, path: Path, n: int) -> None:
@@ -167,7 +168,7 @@ def test_a_worker_with_other_kernels_is_named_and_nothing_is_written(tmp_path, c
                                   dashboard_address=rd.LOCAL_HTTP,
                                   silence_logs=logging.ERROR) as local, \
             distributed.Client(local, set_as_default=False) as client:
-        worker = subprocess.Popen(
+        worker = spawn(
             [sys.executable, "-m", "distributed.cli.dask_worker", local.scheduler_address,
              "--nthreads", "1", "--no-nanny", "--no-dashboard"], cwd=tmp_path / "checkout",
             env=dict(os.environ, PYTHONPATH=str(tmp_path / "checkout")),

@@ -12,6 +12,7 @@ import time
 
 import pytest
 
+from helpers import spawn
 from railhunt import sweep
 from railhunt.analysis import EquilibriumError
 
@@ -87,9 +88,8 @@ def test_killed_sweep_resumes_to_the_same_file(tmp_path):
     grid = ["--vary", "Kpx=2e5:2.6e6:60", "--dof", "20", "--creep", "nonlinear", "--quiet"]
     out_clean, out_killed = tmp_path / "clean", tmp_path / "killed"
     assert sweep.main(grid + ["--out", str(out_clean)]) == 0
-    proc = subprocess.Popen([sys.executable, "-m", "railhunt.sweep", *grid,
-                             "--out", str(out_killed)], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+    proc = spawn([sys.executable, "-m", "railhunt.sweep", *grid, "--out", str(out_killed)],
+                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     partial = out_killed / "results.partial.csv"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:

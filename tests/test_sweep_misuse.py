@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 
+from helpers import spawn
 from railhunt import sweep
 
 REPO = Path(__file__).resolve().parents[1]
@@ -83,9 +84,9 @@ def _survivors(procs: dict[int, int]) -> list[int]:
 def _start(argv: list[str], out: Path) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
         [str(REPO)] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
-    return subprocess.Popen([sys.executable, "-m", "railhunt.sweep", *argv, "--out", str(out),
-                             "--quiet"], cwd=REPO, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    return spawn([sys.executable, "-m", "railhunt.sweep", *argv, "--out", str(out), "--quiet"],
+                 cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                 start_new_session=True)
 
 
 def _rows(path: Path) -> list[dict]:
@@ -338,8 +339,7 @@ def test_the_watchdog_alone_ends_workers_of_a_killed_parent(tmp_path):
                 pass
     """)
     env = dict(os.environ, PYTHONPATH=str(REPO))
-    proc = subprocess.Popen([sys.executable, "-c", script], cwd=REPO, env=env,
-                            start_new_session=True)
+    proc = spawn([sys.executable, "-c", script], cwd=REPO, env=env, start_new_session=True)
     try:
         deadline = time.monotonic() + HANG_GUARD
         while len(procs := _descendants(proc.pid)) < 2 and time.monotonic() < deadline:
