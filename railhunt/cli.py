@@ -17,6 +17,7 @@ import sys
 import warnings
 from pathlib import Path
 
+import railhunt
 from railhunt import kernels
 from railhunt.params import CantWarning, ParameterError, Parameters, build, to_float
 
@@ -267,6 +268,7 @@ def run(body, ap: argparse.ArgumentParser, argv) -> int:
     except SystemExit as exc:  # --help (0), or the one-line argparse error (2)
         return int(exc.code or 0)
     args.__dict__.pop("_given_once", None)
+    railhunt._command_started()  # from here a Ctrl-C is the command's (below)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("always", CantWarning)  # shown: one per kind, below
