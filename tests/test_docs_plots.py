@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import shutil
 import subprocess
 import sys
@@ -40,6 +41,17 @@ def test_the_model_documentation_is_part_of_the_project():
     flange = model[model.index("## Flange contact, beyond the paper (`--contact flange`)"):]
     assert "planned" not in flange.split("\n## ")[0].lower()  # built, not planned
     assert "inside branch" in flange and "outside-model" in flange
+
+
+def test_the_readme_runs_python_from_the_virtual_environment():
+    """Its commands work as printed after `make run` or `make test` (which create .venv/):
+    a bare `python` has none of the packages. The benchmark results at the end quote
+    the harness as it names its runs."""
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    before_results = readme.split("\n## Benchmarks\n")[0]
+    bare = [line for line in before_results.splitlines()
+            if re.search(r"(?<![\w/.])python3? -m ", line)]
+    assert bare == []
 
 
 def test_parameters_md_is_what_the_command_prints(capsys):
