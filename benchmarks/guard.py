@@ -64,8 +64,18 @@ def bench_guard(rep, quick: bool) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    n = int(argv[0]) if argv else 400
+    import argparse
+    ap = argparse.ArgumentParser(
+        prog="python -m benchmarks.guard",
+        description="The search against the compiled dense 1 km/h scan on random designs "
+                    "(half the figures' ranges, half the whole table): missed crossings "
+                    "(must be 0) and eigen-analyses per design, full and --first.")
+    ap.add_argument("designs", nargs="?", type=int, default=400,
+                    help="how many random designs (default 400)")
+    args = ap.parse_args(sys.argv[1:] if argv is None else argv)
+    if args.designs < 1:
+        ap.error("DESIGNS must be a positive whole number")
+    n = args.designs
     for first in (False, True):
         res = check(n, first)
         print(f"{'--first' if first else 'full'}: {res['designs']} designs, "
