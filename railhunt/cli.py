@@ -350,25 +350,60 @@ class Interrupted(KeyboardInterrupt):
         self.signum = signum
 
 
+class Received:
+    """The signals an :func:`interruptible` block has received: ``signum`` is the first
+    one's number (None while none has arrived).
+
+    The handler records the signal before it raises, so an interruption is not lost
+    where the raised KeyboardInterrupt is: one that lands in a ctypes callback (numba
+    loading its cached kernels) is printed as "Exception ignored" and swallowed, and the
+    code that called back goes on, or fails with another exception (a SystemError "...
+    returned a result with an exception set"). A loop checks :meth:`check` after each
+    step, and takes any exception while a signal is recorded for the interruption."""
+
+    def __init__(self):
+        self.signum: int | None = None
+
+    def check(self) -> None:
+        """Raise :class:`Interrupted` if a signal has arrived (its KeyboardInterrupt may
+        have been swallowed)."""
+        if self.signum is not None:
+            raise Interrupted(self.signum)
+
+
 @contextmanager
 def interruptible(*signums: int):
     """Within the block each of ``signums`` (default SIGTERM) raises :class:`Interrupted`,
-    so ``except KeyboardInterrupt`` cleans up after ``kill PID`` as after Ctrl-C. The
-    previous handlers are restored on leaving (no-op outside the main thread)."""
+    so ``except KeyboardInterrupt`` cleans up after ``kill PID`` as after Ctrl-C. Yields
+    a :class:`Received` that records the first signal (a KeyboardInterrupt swallowed by
+    a ctypes callback is not lost; the "Exception ignored" report of one is not printed).
+    The previous handlers are restored on leaving (no-op outside the main thread)."""
     signums = signums or (signal.SIGTERM,)
+    received = Received()
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield received
         return
 
     def handler(signum, frame):
+        if received.signum is None:
+            received.signum = signum
         raise Interrupted(signum)
 
+    old_hook = sys.unraisablehook
+
+    def unraisable(report):
+        if isinstance(report.exc_value, Interrupted) and received.signum is not None:
+            return  # recorded, and acted on by the caller: not lost, no traceback
+        old_hook(report)
+
     old = {s: signal.signal(s, handler) for s in signums}
+    sys.unraisablehook = unraisable
     try:
-        yield
+        yield received
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+        sys.unraisablehook = old_hook
 
 
 def interrupted_exit(exc: KeyboardInterrupt) -> int:

@@ -160,11 +160,17 @@ class Study:
         atomic_write(self.out / self.record, cli.json_text(spec, indent=1) + "\n")
 
     def run(self, spec: dict, items: list[tuple[tuple, tuple]], fn, executor,
-            resume: bool, quiet: bool, batch=None) -> tuple[list[dict] | None, int]:
+            resume: bool, quiet: bool, batch=None,
+            received: cli.Received | None = None) -> tuple[list[dict] | None, int]:
         """Compute the rows of ``items`` (``(key, args)`` pairs, ``fn(*args)`` giving
         the row of ``key``) that are not saved yet, recording each as it arrives.
         With ``batch``, the pending items are grouped into calls by ``batch(pending)``
         and each ``fn(*call)`` gives a list of rows (recorded as the call ends).
+        ``received``: the signals of the caller's :func:`railhunt.cli.interruptible`
+        block; once one has arrived the run stops as interrupted after the result in
+        hand (recorded), even where its KeyboardInterrupt was swallowed on the way (a
+        ctypes callback), and an exception other than KeyboardInterrupt raised then is
+        taken for the interruption (no traceback).
 
         Returns:
             ``(rows in the order of items, 0)`` when all are done (results.csv
@@ -213,8 +219,15 @@ class Study:
                         synced = time.monotonic()
                     if progress is not None:
                         progress.update(len(result) if batch is not None else 1)
+                    if received is not None:
+                        received.check()  # a swallowed Ctrl-C stops the run here
             except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM through cli.interruptible
                 interrupted = exc
+            except Exception:
+                if received is None or received.signum is None:
+                    raise
+                # the interruption's aftermath (a SystemError from the numba call it hit)
+                interrupted = cli.Interrupted(received.signum)
             finally:
                 results.close()  # leaving early stops the executor's work at once
                 fh.flush()

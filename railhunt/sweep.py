@@ -290,7 +290,8 @@ def _run(given) -> int:
     if args.resume:
         study.require_record()
     executor = cli.executor(args)  # a cluster is reached before anything is written
-    with executor, cli.folder_lock(out), cli.interruptible(signal.SIGTERM):
+    with executor, cli.folder_lock(out), \
+            cli.interruptible(signal.SIGTERM, signal.SIGINT) as received:
         points = [Point(d, c, tuple(vals)) for d, c, *vals in
                   product(dofs, creeps, *[a.values for a in axes])]
         base = dict(params.overrides)  # compute_point applies the track again
@@ -302,7 +303,8 @@ def _run(given) -> int:
             fn, batch = compute_line, _lines
         rows, code = study.run(dict(recorded, executor=executor.describe(),
                                     method=args.method),
-                               items, fn, executor, args.resume, args.quiet, batch=batch)
+                               items, fn, executor, args.resume, args.quiet, batch=batch,
+                               received=received)
         if rows is None:
             return code
         if args.plot:

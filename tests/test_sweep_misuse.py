@@ -393,3 +393,85 @@ def test_sweep_json_is_strict_json_with_an_infinite_radius(tmp_path):
     assert spec["config"]["vary"] == {"R": ["inf", 6250.0]}
     assert sweep.main(argv + ["--resume"]) == 0  # the saved settings compare equal
     assert [r["R"] for r in _rows(tmp_path / sweep.RESULTS)] == ["inf", "6250.0"]
+
+
+# --- 17. a Ctrl-C swallowed on its way (a ctypes callback) still interrupts -----------------
+
+def _swallowed_ctrl_c() -> None:
+    """Ctrl-C arriving while a ctypes callback runs, as numba's cache loading does: the
+    KeyboardInterrupt is raised inside the callback, where ctypes reports it ("Exception
+    ignored on calling ctypes callback function") and drops it."""
+    import ctypes
+    callback = ctypes.CFUNCTYPE(ctypes.c_int)(lambda: signal.raise_signal(signal.SIGINT) or 0)
+    callback()  # returns normally: the interruption is lost unless it was recorded
+
+
+def _interrupted_line(out: Path, saved: int, total: int = 4) -> str:
+    return (f"interrupted: {saved} of {total} points saved in {out / sweep.PARTIAL}; run the "
+            "same command with --resume to finish\n")
+
+
+@pytest.mark.parametrize("extra", [[], ["--jobs", "2"], ["--method", "continuation"],
+                                   ["--method", "continuation", "--jobs", "2"]],
+                         ids=["jobs1", "jobs2", "continuation", "continuation-jobs2"])
+def test_a_swallowed_ctrl_c_stops_the_sweep_after_the_point(extra, tmp_path, monkeypatch,
+                                                            capsys):
+    from railhunt import workers
+    real = workers.Local.unordered
+
+    def unordered(self, fn, calls):  # the Ctrl-C reaches this (the parent) process
+        inner = real(self, fn, calls)
+        try:
+            for result in inner:
+                _swallowed_ctrl_c()  # while the first result comes back
+                yield result
+        finally:
+            inner.close()
+
+    monkeypatch.setattr(workers.Local, "unordered", unordered)
+    out = tmp_path / "out"
+    assert sweep.main(SMALL + extra + ["--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    saved = 2 if "continuation" in extra else 1  # the first point, or the first line
+    assert err == _interrupted_line(out, saved)  # no "Exception ignored" traceback
+    assert _check_journal(out / sweep.PARTIAL, err, 4) == saved
+    assert not (out / sweep.RESULTS).exists()
+    monkeypatch.setattr(workers.Local, "unordered", real)
+    assert sweep.main(SMALL + extra + ["--out", str(out), "--resume"]) == 0
+    assert len(_rows(out / sweep.RESULTS)) == 4
+
+
+@pytest.mark.parametrize("method", ["search", "continuation"])
+def test_an_error_after_a_swallowed_ctrl_c_is_the_interruption(method, tmp_path, monkeypatch,
+                                                               capsys):
+    """A KeyboardInterrupt dropped inside a compiled call leaves numba's dispatcher with
+    an exception set: the call fails with a SystemError, which is the interruption (exit
+    130, no traceback), not a crash."""
+    name = "compute_point" if method == "search" else "compute_line"
+    real = getattr(sweep, name)
+    calls = []
+
+    def interrupted_second(*args):
+        calls.append(1)
+        if len(calls) == 2:
+            _swallowed_ctrl_c()
+            raise SystemError("CPUDispatcher(<function _hopf_newton>) returned a result "
+                              "with an exception set")
+        return real(*args)
+
+    monkeypatch.setattr(sweep, name, interrupted_second)
+    out = tmp_path / "out"
+    assert sweep.main(SMALL + ["--method", method, "--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    saved = 1 if method == "search" else 2
+    assert err == _interrupted_line(out, saved)
+    assert _check_journal(out / sweep.PARTIAL, err, 4) == saved
+
+
+def test_an_error_without_an_interruption_is_not_taken_for_one(tmp_path, monkeypatch):
+    def failing(*args):
+        raise SystemError("a bug")
+
+    monkeypatch.setattr(sweep, "compute_point", failing)
+    with pytest.raises(SystemError, match="a bug"):
+        sweep.main(SMALL + ["--out", str(tmp_path)])
