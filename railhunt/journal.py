@@ -118,13 +118,16 @@ def read_rows(path: Path, columns: list[str], key_columns,
 class Study:
     """The files of one study in ``out``: ``record`` (the JSON that describes it),
     the journal and ``results.csv`` with ``columns``, rows told apart by
-    ``key_columns``; ``unit`` names an item in messages ("point", "design")."""
+    ``key_columns``; ``unit`` names an item in messages ("point", "design");
+    ``products``: the other files made from the rows (a plot), removed with an old
+    ``results.csv`` when a new study starts, so none is left beside other results."""
 
     out: Path
     record: str
     columns: list[str]
     key_columns: tuple[str, ...]
     unit: str = "point"
+    products: tuple[str, ...] = ()
 
     @property
     def kind(self) -> str:
@@ -189,7 +192,7 @@ class Study:
                 print(f"resuming: {sum(k in done for k in keys)} of {len(items)} "
                       f"{self.unit}s already computed", file=sys.stderr)
         else:
-            for stale in (self.partial, self.final):
+            for stale in (self.partial, self.final, *(self.out / p for p in self.products)):
                 if stale.exists():
                     stale.unlink()
         self.write_record(spec)

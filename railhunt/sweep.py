@@ -286,7 +286,8 @@ def _run(given) -> int:
     creeps = list(dict.fromkeys(args.creep or ["nonlinear"]))
     recorded = json.loads(cli.json_text(_spec(args, axes, dofs, creeps, params, speed_range)))
     names = tuple(a.name for a in axes)
-    study = journal.Study(out, SPEC, _columns(axes), ("dof", "creep", *names))
+    study = journal.Study(out, SPEC, _columns(axes), ("dof", "creep", *names),
+                          products=(PLOT,))
     if args.resume:
         study.require_record()
     executor = cli.executor(args)  # a cluster is reached before anything is written

@@ -475,3 +475,21 @@ def test_an_error_without_an_interruption_is_not_taken_for_one(tmp_path, monkeyp
     monkeypatch.setattr(sweep, "compute_point", failing)
     with pytest.raises(SystemError, match="a bug"):
         sweep.main(SMALL + ["--out", str(tmp_path)])
+
+
+# --- 18. a new sweep leaves no plot of an old one ---------------------------------------------
+
+def test_a_new_sweep_removes_the_old_plot_as_it_does_the_old_results(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    assert sweep.main(SMALL + ["--out", str(out), "--plot"]) == 0
+    assert (out / sweep.PLOT).exists()
+    assert sweep.main(SMALL + ["--out", str(out), "--resume"]) == 0  # the same sweep:
+    assert (out / sweep.PLOT).exists()  # its plot is still its results'
+    other = ["--vary", "Kpx=4e5,8e5,1.2e6", "--dof", "6", "--creep", "linear", "--quiet"]
+    assert sweep.main(other + ["--out", str(out)]) == 0  # another sweep, without --plot
+    assert not (out / sweep.PLOT).exists()
+    assert len(_rows(out / sweep.RESULTS)) == 3
+    assert sweep.main(SMALL + ["--out", str(out), "--plot"]) == 0
+    monkeypatch.setattr(sweep, "compute_point", _Counting(sweep.compute_point, interrupt_at=1))
+    assert sweep.main(other + ["--out", str(out), "--plot"]) == 130  # interrupted: no plot
+    assert sorted(p.name for p in out.iterdir()) == [".lock", sweep.PARTIAL, sweep.SPEC]
