@@ -49,6 +49,9 @@ CASE_OPTIONS = ("vary", "log", "dof", "creep", "equations", "contact", "track", 
                 "set", "speed_range")
 RUN_OPTIONS = ("out", "plot", "jobs", "scheduler", "resume", "quiet", "method")
 METHODS = ("search", "continuation")
+#: the most points a sweep may have (models times grid values): its items alone take
+#: about 0.8 GB and 7 s to set up at this size, before any point is computed
+MAX_POINTS = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -81,6 +84,9 @@ def parse_vary(text: str, log: bool) -> Axis:
             raise ParameterError(f"--vary {text!r}: NUM must be a whole number") from None
         if num < 1:
             raise ParameterError(f"--vary {text!r}: the range is empty (NUM = {num})")
+        if num > MAX_POINTS:  # refused before the values are made
+            raise ParameterError(f"--vary {text!r}: NUM = {num} values, more than the "
+                                 f"{MAX_POINTS:,} points a sweep may have")
         if num > 1 and start == stop:
             raise ParameterError(f"--vary {text!r}: START equals STOP")
         if num == 1 and start != stop:
@@ -123,7 +129,8 @@ def _parser(given_only: bool = False) -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--vary", action="append", default=[], metavar="NAME=START:STOP:NUM",
                     help="a varied parameter, NAME=START:STOP:NUM or NAME=V1,V2,... "
-                         "(once or twice)")
+                         f"(once or twice; at most {MAX_POINTS:,} points in all, counting "
+                         "every --dof and --creep)")
     ap.add_argument("--log", action="store_true", help="geometric spacing of START:STOP:NUM")
     cli.add_model_args(ap, multiple=True)
     ap.add_argument("--out", default=str(DEFAULT_OUT), metavar="DIR",
@@ -276,6 +283,17 @@ def _axes(args) -> list[Axis]:
     return axes
 
 
+def _check_size(axes: list[Axis], dofs: list, creeps: list) -> None:
+    """Refuse a grid of more than MAX_POINTS points, before its points are made."""
+    sizes = [len(dofs), len(creeps), *(len(a.values) for a in axes)]
+    total = math.prod(sizes)
+    if total > MAX_POINTS:
+        parts = [f"{len(dofs)} --dof", f"{len(creeps)} --creep",
+                 *(f"{len(a.values)} {a.name}" for a in axes)]
+        raise ParameterError(f"the grid has {total:,} points ({' x '.join(parts)}), more than "
+                             f"the {MAX_POINTS:,} a sweep may have: use fewer values")
+
+
 def _run(given) -> int:
     args = _with_defaults(given)
     axes = _axes(args)
@@ -284,6 +302,7 @@ def _run(given) -> int:
     out = cli.output_folder(args.out)
     dofs = list(dict.fromkeys(args.dof or [20]))
     creeps = list(dict.fromkeys(args.creep or ["nonlinear"]))
+    _check_size(axes, dofs, creeps)
     recorded = json.loads(cli.json_text(_spec(args, axes, dofs, creeps, params, speed_range)))
     names = tuple(a.name for a in axes)
     study = journal.Study(out, SPEC, _columns(axes), ("dof", "creep", *names),

@@ -493,3 +493,57 @@ def test_a_new_sweep_removes_the_old_plot_as_it_does_the_old_results(tmp_path, m
     monkeypatch.setattr(sweep, "compute_point", _Counting(sweep.compute_point, interrupt_at=1))
     assert sweep.main(other + ["--out", str(out), "--plot"]) == 130  # interrupted: no plot
     assert sorted(p.name for p in out.iterdir()) == [".lock", sweep.PARTIAL, sweep.SPEC]
+
+
+# --- 19. a grid over the size limit is refused before it is made ----------------------------
+
+LIMIT = 1_000_000  # points (README, --help)
+
+
+class _Made(Exception):
+    """The sweep went on to make its grid's points."""
+
+
+def _refuse_making(monkeypatch):
+    import numpy as np
+    for name in ("linspace", "geomspace"):
+        real = getattr(np, name)
+
+        def spaced(start, stop, num, *args, _real=real, **kwargs):
+            assert num <= LIMIT, f"{num} values made"
+            return _real(start, stop, num, *args, **kwargs)
+        monkeypatch.setattr(np, name, spaced)
+
+    def made(*args):
+        raise _Made
+    monkeypatch.setattr(sweep, "Point", made)
+
+
+OVERSIZE = {
+    "range": (["--vary", "Kpx=1e5:1e6:100000000"],
+              "--vary 'Kpx=1e5:1e6:100000000': NUM = 100000000 values, more than the "
+              "1,000,000 points a sweep may have"),
+    "log range": (["--vary", "Kpx=1e5:1e6:1000001", "--log"],
+                  "NUM = 1000001 values, more than the 1,000,000 points"),
+    "grid": (["--vary", "Kpx=1e5:1e6:1000", "--vary", "Csx=1e4:1e5:501", "--dof", "6,14"],
+             "the grid has 1,002,000 points (2 --dof x 1 --creep x 1000 Kpx x 501 Csx), more "
+             "than the 1,000,000 a sweep may have: use fewer values"),
+}
+
+
+@pytest.mark.parametrize("case", OVERSIZE, ids=list(OVERSIZE))
+def test_a_grid_over_the_limit_is_refused_before_it_is_made(case, tmp_path, monkeypatch,
+                                                            capsys):
+    argv, message = OVERSIZE[case]
+    _refuse_making(monkeypatch)
+    assert sweep.main(argv + ["--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: ") and message in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_grid_at_the_limit_is_made(tmp_path, monkeypatch):
+    _refuse_making(monkeypatch)
+    with pytest.raises(_Made):  # accepted: its points are being made
+        sweep.main(["--vary", "Kpx=1e5:1e6:1000", "--vary", "Csx=1e4:1e5:500", "--dof", "6,14",
+                    "--out", str(tmp_path / "out"), "--quiet"])
