@@ -30,7 +30,7 @@ import json
 import os
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from railhunt import cli
@@ -120,7 +120,10 @@ class Study:
     the journal and ``results.csv`` with ``columns``, rows told apart by
     ``key_columns``; ``unit`` names an item in messages ("point", "design");
     ``products``: the other files made from the rows (a plot), removed with an old
-    ``results.csv`` when a new study starts, so none is left beside other results."""
+    ``results.csv`` when a new study starts, so none is left beside other results;
+    ``compared``: the options outside the record's ``config`` that a resume must also
+    share (``--method``: every row made the same way), each with the value a record
+    without it was made with."""
 
     out: Path
     record: str
@@ -128,6 +131,7 @@ class Study:
     key_columns: tuple[str, ...]
     unit: str = "point"
     products: tuple[str, ...] = ()
+    compared: dict = field(default_factory=dict)
 
     @property
     def kind(self) -> str:
@@ -154,10 +158,14 @@ class Study:
         except (OSError, ValueError):
             raise ParameterError(f"--resume: no {self.kind} to resume in {self.out} "
                                  f"({self.record} missing or unreadable)") from None
+        again = "run the same command as before, or drop --resume"
         if not isinstance(old, dict) or old.get("config") != spec["config"]:
             raise ParameterError(f"--resume: the {self.kind} in {self.out} was made with "
-                                 "other settings; run the same command as before, or drop "
-                                 "--resume")
+                                 f"other settings; {again}")
+        for key, absent in self.compared.items():
+            if old.get(key, absent) != spec[key]:
+                raise ParameterError(f"--resume: the {self.kind} in {self.out} was made with "
+                                     f"--{key} {old.get(key, absent)}, not {spec[key]}; {again}")
 
     def write_record(self, spec: dict) -> None:
         atomic_write(self.out / self.record, cli.json_text(spec, indent=1) + "\n")

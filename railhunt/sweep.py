@@ -306,7 +306,7 @@ def _run(given) -> int:
     recorded = json.loads(cli.json_text(_spec(args, axes, dofs, creeps, params, speed_range)))
     names = tuple(a.name for a in axes)
     study = journal.Study(out, SPEC, _columns(axes), ("dof", "creep", *names),
-                          products=(PLOT,))
+                          products=(PLOT,), compared={"method": "search"})
     if args.resume:
         study.require_record()
     executor = cli.executor(args)  # a cluster is reached before anything is written

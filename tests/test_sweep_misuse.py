@@ -547,3 +547,30 @@ def test_a_grid_at_the_limit_is_made(tmp_path, monkeypatch):
     with pytest.raises(_Made):  # accepted: its points are being made
         sweep.main(["--vary", "Kpx=1e5:1e6:1000", "--vary", "Csx=1e4:1e5:500", "--dof", "6,14",
                     "--out", str(tmp_path / "out"), "--quiet"])
+
+
+# --- 20. a resume names what differs ------------------------------------------------------------
+
+@pytest.mark.parametrize("first, then", [("search", "continuation"), ("continuation", "search")])
+def test_resume_refuses_another_method(first, then, tmp_path, monkeypatch, capsys):
+    name = "compute_point" if first == "search" else "compute_line"
+    monkeypatch.setattr(sweep, name, _Counting(getattr(sweep, name), interrupt_at=1))
+    assert sweep.main(SMALL + ["--method", first, "--out", str(tmp_path)]) == 130
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    capsys.readouterr()
+    assert sweep.main(SMALL + ["--method", then, "--out", str(tmp_path), "--resume"]) == 2
+    assert capsys.readouterr().err == (
+        f"error: --resume: the sweep in {tmp_path} was made with --method {first}, not "
+        f"{then}; run the same command as before, or drop --resume\n")
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before  # untouched
+    assert json.loads(before[sweep.SPEC])["method"] == first
+
+
+def test_resume_of_a_record_without_a_method_takes_it_for_search(tmp_path, capsys):
+    assert sweep.main(SMALL + ["--out", str(tmp_path)]) == 0
+    spec = json.loads((tmp_path / sweep.SPEC).read_text())
+    del spec["method"]  # a sweep.json from before --method
+    (tmp_path / sweep.SPEC).write_text(json.dumps(spec))
+    assert sweep.main(SMALL + ["--out", str(tmp_path), "--resume", "--method", "continuation"]) == 2
+    assert "made with --method search, not continuation" in capsys.readouterr().err
+    assert sweep.main(SMALL + ["--out", str(tmp_path), "--resume"]) == 0
