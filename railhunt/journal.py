@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from railhunt import cli
-from railhunt.params import ParameterError
+from railhunt.params import TRACKS, ParameterError, table
 
 RESULTS = "results.csv"
 PARTIAL = "results.partial.csv"
@@ -67,6 +67,89 @@ def atomic_write_all(files: list[tuple[Path, str]]) -> None:
         raise
     for tmp, path in tmps:
         os.replace(tmp, path)
+
+
+#: the option that sets each entry of a study's ``config`` (``vary`` and ``dist`` map
+#: names to values, ``params`` holds every fixed parameter)
+CONFIG_FLAGS = {"vary": "--vary", "dist": "--dist", "n": "--n", "seed": "--seed",
+                "design": "--design", "dof": "--dof", "creep": "--creep",
+                "equations": "--equations", "contact": "--contact", "track": "--track",
+                "speed_range_kmh": "--speed-range"}
+#: differences named in a refused resume's message at most (then "and N more")
+SHOWN_DIFFERENCES = 5
+
+
+def _shown(value, sep: str = ",") -> str:
+    """A recorded setting as the command line writes it (``6,14``, ``60000``)."""
+    if value is None:
+        return "(not recorded)"
+    if isinstance(value, float):
+        return f"{value:.12g}"
+    if isinstance(value, list) and all(not isinstance(v, (list, dict)) for v in value):
+        if len(value) > 6:
+            return f"{len(value)} values from {_shown(value[0])} to {_shown(value[-1])}"
+        return sep.join(_shown(v) for v in value)
+    if isinstance(value, (list, dict)):
+        return json.dumps(value, separators=(",", ":"))
+    return str(value)
+
+
+def _shown_dist(value) -> str:
+    """A sample's recorded ``--dist`` as given, ``KIND:A:B`` (its first three entries)."""
+    if isinstance(value, dict) and len(value) >= 3:
+        return ":".join(_shown(v) for v in list(value.values())[:3])
+    return _shown(value)
+
+
+def _track_value(track, name: str):
+    """The value ``track`` gives parameter ``name`` (None: not a parameter of tracks)."""
+    if track not in TRACKS or name not in ("R", "phise"):
+        return None
+    info = table().get(name)
+    value = (TRACKS[track] or {}).get(name, None if info is None else info.default)
+    return "inf" if value == float("inf") else value
+
+
+def config_differences(old: dict, new: dict) -> list[str]:
+    """What differs between two studies' ``config``, in the terms of the command line,
+    the recorded (old) value first: ``Csx = 60000 (--set or --params), not 70000``,
+    ``--dof 6,14, not 6``."""
+    out = []
+    keys = [*new, *(k for k in old if k not in new)]
+    for key in keys:
+        a, b = old.get(key), new.get(key)
+        if a == b:
+            continue
+        flag = CONFIG_FLAGS.get(key)
+        if key in ("vary", "dist") and isinstance(a, dict) and isinstance(b, dict):
+            if set(a) != set(b):
+                out.append(f"{flag} {', '.join(a)}, not {', '.join(b)}")
+            else:
+                shown = _shown if key == "vary" else _shown_dist
+                out += [f"{n} = {shown(a[n])} ({flag}), not {shown(b[n])}"
+                        for n in b if a[n] != b[n]]
+        elif key == "params" and isinstance(a, dict) and isinstance(b, dict):
+            tracks = old.get("track"), new.get("track")
+            for n in b:
+                if n not in a or a[n] == b[n]:
+                    continue  # absent: varied in one of them (named as --vary)
+                if tracks[0] != tracks[1] and (a[n], b[n]) == (_track_value(tracks[0], n),
+                                                               _track_value(tracks[1], n)):
+                    continue  # what the other --track sets (named as --track)
+                out.append(f"{n} = {_shown(a[n])} (--set or --params), not {_shown(b[n])}")
+        elif key == "assumed":
+            continue  # follows from params
+        elif key == "model_hash":
+            a, b = (v[:12] if isinstance(v, str) else _shown(v) for v in (a, b))
+            out.append(f"the model hash {a}, not {b} (the model's kernels have changed "
+                       "since)")
+        else:
+            sep = ":" if key == "speed_range_kmh" else ","
+            out.append(f"{flag or key} {_shown(a, sep)}, not {_shown(b, sep)}")
+    if not out and old != new:  # only what follows from the rest: name it as it is
+        out = [f"{k} {_shown(old.get(k))}, not {_shown(new.get(k))}"
+               for k in keys if old.get(k) != new.get(k)]
+    return out
 
 
 def csv_text(columns: list[str], rows) -> str:
@@ -158,14 +241,18 @@ class Study:
         except (OSError, ValueError):
             raise ParameterError(f"--resume: no {self.kind} to resume in {self.out} "
                                  f"({self.record} missing or unreadable)") from None
+        made = f"--resume: the {self.kind} in {self.out} was made with"
         again = "run the same command as before, or drop --resume"
-        if not isinstance(old, dict) or old.get("config") != spec["config"]:
-            raise ParameterError(f"--resume: the {self.kind} in {self.out} was made with "
-                                 f"other settings; {again}")
-        for key, absent in self.compared.items():
-            if old.get(key, absent) != spec[key]:
-                raise ParameterError(f"--resume: the {self.kind} in {self.out} was made with "
-                                     f"--{key} {old.get(key, absent)}, not {spec[key]}; {again}")
+        if not isinstance(old, dict) or not isinstance(old.get("config"), dict):
+            raise ParameterError(f"{made} other settings ({self.record} has no config); "
+                                 f"{again}")
+        differ = config_differences(old["config"], spec["config"])
+        differ += [f"--{key} {_shown(old.get(key, absent))}, not {_shown(spec[key])}"
+                   for key, absent in self.compared.items() if old.get(key, absent) != spec[key]]
+        if differ:
+            more = len(differ) - SHOWN_DIFFERENCES
+            shown = differ[:SHOWN_DIFFERENCES] + ([f"and {more} more"] if more > 0 else [])
+            raise ParameterError(f"{made} {'; '.join(shown)}; {again}")
 
     def write_record(self, spec: dict) -> None:
         atomic_write(self.out / self.record, cli.json_text(spec, indent=1) + "\n")

@@ -199,7 +199,7 @@ def test_n_must_be_a_positive_whole_number(n, tmp_path, capsys):
 
 # --- resume ----------------------------------------------------------------------------------
 
-def test_interrupted_sample_resumes_to_the_same_file(tmp_path, monkeypatch):
+def test_interrupted_sample_resumes_to_the_same_file(tmp_path, monkeypatch, capsys):
     argv = ["--n", "12", "--seed", "2", "--dist", "lam=uniform:0.05:0.4", "--threshold",
             "200"] + MODEL
     assert sample.main(argv + ["--out", str(tmp_path / "clean")]) == 0
@@ -225,7 +225,10 @@ def test_interrupted_sample_resumes_to_the_same_file(tmp_path, monkeypatch):
                                            )["summary"]
     other = list(argv)
     other[argv.index("--seed") + 1] = "3"
+    capsys.readouterr()
     assert sample.main(other + ["--out", str(out), "--resume"]) == 2  # other designs
+    assert f"the sample in {out} was made with --seed 2, not 3; run the same" \
+        in capsys.readouterr().err
 
 
 def test_sample_json_is_strict_and_reproduces_the_sample(tmp_path):

@@ -115,7 +115,8 @@ def test_resume_refuses_other_settings(clean, tmp_path, capsys):
     assert sweep.main(GRID[:-1] + ["--quiet", "--out", str(tmp_path)]) == 0
     other = [a.replace("Csx=2e4,6e4", "Csx=2e4,7e4") for a in GRID]
     assert sweep.main(other + ["--out", str(tmp_path), "--resume"]) == 2
-    assert "other settings" in capsys.readouterr().err
+    assert "was made with Csx = 20000,60000 (--vary), not 20000,70000; run the same " \
+        in capsys.readouterr().err
 
 
 def test_failed_point_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):

@@ -574,3 +574,49 @@ def test_resume_of_a_record_without_a_method_takes_it_for_search(tmp_path, capsy
     assert sweep.main(SMALL + ["--out", str(tmp_path), "--resume", "--method", "continuation"]) == 2
     assert "made with --method search, not continuation" in capsys.readouterr().err
     assert sweep.main(SMALL + ["--out", str(tmp_path), "--resume"]) == 0
+
+
+def _swap(argv: list[str], old: str, new: str) -> list[str]:
+    return [new if a == old else a for a in argv]
+
+
+BASE = SMALL + ["--set", "Ksx=1e5"]
+OTHER_SETTINGS = {
+    "set": (_swap(BASE, "Ksx=1e5", "Ksx=2e5"), "Ksx = 100000 (--set or --params), not 200000"),
+    "set dropped": (BASE[:-2], "Ksx = 100000 (--set or --params), not 35000"),
+    "vary values": (_swap(BASE, "Csx=2e4,6e4", "Csx=2e4,7e4"),
+                    "Csx = 20000,60000 (--vary), not 20000,70000"),
+    "vary range": (_swap(BASE, "Kpx=4e5,8e5", "Kpx=1e5:3e6:30"),
+                   "Kpx = 400000,800000 (--vary), not 30 values from 100000 to 3000000"),
+    "vary names": (_swap(BASE, "Csx=2e4,6e4", "Kpy=1e5,2e5"), "--vary Kpx, Csx, not Kpx, Kpy"),
+    "speed range": (BASE + ["--speed-range", "10:600"], "--speed-range 10:700, not 10:600"),
+    "dof": (_swap(BASE, "6", "6,14"), "--dof 6, not 6,14"),
+    "creep": (_swap(BASE, "linear", "linear,nonlinear"), "--creep linear, not linear,nonlinear"),
+    "contact": (BASE + ["--contact", "flange"], "--contact tread, not flange"),
+    "equations": (BASE + ["--equations", "consistent"], "--equations paper, not consistent"),
+    "track": (BASE + ["--track", "tangent"], "--track curved, not tangent"),  # not R, phise
+    "track and R": (BASE + ["--track", "tangent", "--set", "R=5000"],
+                    "--track curved, not tangent; R = 6250 (--set or --params), not 5000"),
+    "two": (BASE + ["--contact", "flange", "--speed-range", "10:600"],
+            "--contact tread, not flange; --speed-range 10:700, not 10:600"),
+    "six": (_swap(_swap(BASE, "6", "6,14"), "Ksx=1e5", "Ksx=2e5")
+            + ["--contact", "flange", "--equations", "consistent", "--speed-range", "10:600",
+               "--method", "continuation"],
+            "--dof 6, not 6,14; --equations paper, not consistent; --contact tread, not "
+            "flange; --speed-range 10:700, not 10:600; Ksx = 100000 (--set or --params), "
+            "not 200000; and 1 more"),
+}
+
+
+@pytest.mark.parametrize("case", OTHER_SETTINGS, ids=list(OTHER_SETTINGS))
+def test_resume_names_the_settings_that_differ(case, tmp_path, monkeypatch, capsys):
+    argv, differ = OTHER_SETTINGS[case]
+    monkeypatch.setattr(sweep, "compute_point", _Counting(sweep.compute_point, interrupt_at=1))
+    assert sweep.main(BASE + ["--out", str(tmp_path)]) == 130
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    capsys.readouterr()
+    assert sweep.main(argv + ["--out", str(tmp_path), "--resume"]) == 2
+    assert capsys.readouterr().err == (
+        f"error: --resume: the sweep in {tmp_path} was made with {differ}; run the same "
+        "command as before, or drop --resume\n")
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before  # untouched
