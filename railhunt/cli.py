@@ -116,7 +116,8 @@ def add_model_args(ap: argparse.ArgumentParser, multiple: bool, default_dof=20,
     ap.add_argument("--params", type=Path, metavar="FILE",
                     help="TOML file of parameter overrides by canonical name")
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                    help="override one parameter (repeatable), e.g. --set Kpx=1.2e6 --set R=4000")
+                    help="override one parameter (repeatable, each name once), e.g. "
+                         "--set Kpx=1.2e6 --set R=4000")
     ap.add_argument("--speed-range", default="10:700", metavar="LO:HI",
                     help="speed range in km/h (default 10:700)")
 

@@ -243,12 +243,18 @@ class Parameters:
 
 def build(track: str = "curved", params_file: Path | None = None,
           sets: list[str] | tuple[str, ...] = ()) -> Parameters:
-    """Parameters from the command line's ``--track``, ``--params`` and ``--set``."""
+    """Parameters from the command line's ``--track``, ``--params`` and ``--set``; one
+    name given twice by ``--set`` is refused (not the last one silently kept)."""
     overrides: dict[str, float] = {}
     if params_file is not None:
         overrides.update(load_toml(params_file))
+    given: dict[str, str] = {}
     for text in sets:
         name, value = parse_assignment(text)
+        if name in given:
+            raise ParameterError(f"--set {name} is given twice ({given[name]}, then "
+                                 f"{text.strip()}): give it once")
+        given[name] = text.strip()
         overrides[name] = value
     return Parameters(overrides, track)
 

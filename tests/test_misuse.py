@@ -379,6 +379,31 @@ def test_repeated_params_file_is_refused(tmp_path, capsys):
     assert code == 2 and "argument --params: given twice" in err
 
 
+#: every command that takes --set, with the rest of a valid command line
+SET_COMMANDS = {
+    "critical": ["--dof", "6"], "scan": ["--dof", "6"], "sensitivity": ["--dof", "6"],
+    "modes": ["--dof", "6"],
+    "sweep": ["--vary", "Kpx=4e5,8e5", "--dof", "6", "--quiet", "--out", "out"],
+    "sample": ["--n", "2", "--dist", "Kpx=uniform:4e5:8e5", "--dof", "6", "--quiet",
+               "--out", "out"],
+    "simulate": ["--speed", "100", "--duration", "1", "--dof", "6", "--out", "out"],
+    "bifurcation": ["--dof", "6", "--out", "out"],
+}
+
+
+@pytest.mark.parametrize("command", SET_COMMANDS, ids=list(SET_COMMANDS))
+def test_one_parameter_set_twice_is_refused(command, tmp_path, monkeypatch, capsys):
+    import importlib
+    module = importlib.import_module(
+        "railhunt." + {"modes": "modescmd"}.get(command, command))
+    monkeypatch.chdir(tmp_path)
+    argv = SET_COMMANDS[command] + ["--set", "Csx=1e4", "--set", "Ksx=6e4", "--set", "Csx=2e4"]
+    code, out, err = run(module.main, argv, capsys)
+    assert code == 2 and out == ""
+    assert err == "error: --set Csx is given twice (Csx=1e4, then Csx=2e4): give it once\n"
+    assert list(tmp_path.iterdir()) == []  # refused before anything is written
+
+
 def test_toml_refuses_a_quoted_number(tmp_path):
     f = tmp_path / "p.toml"
     f.write_text('Kpx = "1.2e6"\n')
