@@ -138,8 +138,20 @@ def check_writable(folder: Path, create: bool = True, label: str = "output folde
         probe.write_text("")
         probe.unlink()
     except OSError as exc:
-        raise ParameterError(f"{label} {folder} cannot be written: "
-                             f"{exc.strerror or exc}") from None
+        raise unwritable(folder, exc, label) from None
+
+
+def unwritable(folder: Path, exc: OSError, label: str = "output folder") -> ParameterError:
+    """The error for ``folder`` that could not be made or written (``exc``): a file in
+    the way is named as a file, not reported as "File exists"."""
+    folder = Path(folder)
+    for path in (folder, *folder.parents):
+        if path.exists() and not path.is_dir():
+            if path == folder:
+                return ParameterError(f"{label} {folder} is a file, not a folder")
+            return ParameterError(f"{label} {folder} cannot be written: {path} is a file, "
+                                  "not a folder")
+    return ParameterError(f"{label} {folder} cannot be written: {exc.strerror or exc}")
 
 
 def add_executor_args(ap: argparse.ArgumentParser) -> None:
@@ -326,8 +338,7 @@ def folder_lock(folder: Path, label: str = "output folder"):
         folder.mkdir(parents=True, exist_ok=True)
         fd = os.open(folder / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
     except OSError as exc:
-        raise ParameterError(f"{label} {folder} cannot be written: "
-                             f"{exc.strerror or exc}") from None
+        raise unwritable(folder, exc, label) from None
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)

@@ -620,3 +620,17 @@ def test_resume_names_the_settings_that_differ(case, tmp_path, monkeypatch, caps
         f"error: --resume: the sweep in {tmp_path} was made with {differ}; run the same "
         "command as before, or drop --resume\n")
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before  # untouched
+
+
+# --- 21. an output folder that is a file ------------------------------------------------------
+
+@pytest.mark.parametrize("inside", [False, True], ids=["file", "folder-in-a-file"])
+def test_out_naming_a_file_says_it_is_a_file(inside, tmp_path, capsys):
+    path = tmp_path / "somefile"
+    path.write_text("kept\n")
+    out = path / "sub" if inside else path
+    assert sweep.main(SMALL + ["--out", str(out)]) == 2
+    said = (f"cannot be written: {path} is a file, not a folder" if inside
+            else "is a file, not a folder")
+    assert capsys.readouterr().err == f"error: output folder {out} {said}\n"
+    assert path.read_text() == "kept\n" and list(tmp_path.iterdir()) == [path]
