@@ -117,7 +117,8 @@ def add_model_args(ap: argparse.ArgumentParser, multiple: bool, default_dof=20,
     ap.add_argument("--params", type=Path, metavar="FILE",
                     help="TOML file of parameter overrides by canonical name")
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                    help="override one parameter (repeatable), e.g. --set Kpx=1.2e6 --set R=4000")
+                    help="override one parameter (repeatable, each name once), e.g. "
+                         "--set Kpx=1.2e6 --set R=4000")
     ap.add_argument("--speed-range", default="10:700", metavar="LO:HI",
                     help="speed range in km/h (default 10:700)")
 
@@ -138,8 +139,20 @@ def check_writable(folder: Path, create: bool = True, label: str = "output folde
         probe.write_text("")
         probe.unlink()
     except OSError as exc:
-        raise ParameterError(f"{label} {folder} cannot be written: "
-                             f"{exc.strerror or exc}") from None
+        raise unwritable(folder, exc, label) from None
+
+
+def unwritable(folder: Path, exc: OSError, label: str = "output folder") -> ParameterError:
+    """The error for ``folder`` that could not be made or written (``exc``): a file in
+    the way is named as a file, not reported as "File exists"."""
+    folder = Path(folder)
+    for path in (folder, *folder.parents):
+        if path.exists() and not path.is_dir():
+            if path == folder:
+                return ParameterError(f"{label} {folder} is a file, not a folder")
+            return ParameterError(f"{label} {folder} cannot be written: {path} is a file, "
+                                  "not a folder")
+    return ParameterError(f"{label} {folder} cannot be written: {exc.strerror or exc}")
 
 
 def add_executor_args(ap: argparse.ArgumentParser) -> None:
@@ -327,8 +340,7 @@ def folder_lock(folder: Path, label: str = "output folder"):
         folder.mkdir(parents=True, exist_ok=True)
         fd = os.open(folder / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
     except OSError as exc:
-        raise ParameterError(f"{label} {folder} cannot be written: "
-                             f"{exc.strerror or exc}") from None
+        raise unwritable(folder, exc, label) from None
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -352,25 +364,60 @@ class Interrupted(KeyboardInterrupt):
         self.signum = signum
 
 
+class Received:
+    """The signals an :func:`interruptible` block has received: ``signum`` is the first
+    one's number (None while none has arrived).
+
+    The handler records the signal before it raises, so an interruption is not lost
+    where the raised KeyboardInterrupt is: one that lands in a ctypes callback (numba
+    loading its cached kernels) is printed as "Exception ignored" and swallowed, and the
+    code that called back goes on, or fails with another exception (a SystemError "...
+    returned a result with an exception set"). A loop checks :meth:`check` after each
+    step, and takes any exception while a signal is recorded for the interruption."""
+
+    def __init__(self):
+        self.signum: int | None = None
+
+    def check(self) -> None:
+        """Raise :class:`Interrupted` if a signal has arrived (its KeyboardInterrupt may
+        have been swallowed)."""
+        if self.signum is not None:
+            raise Interrupted(self.signum)
+
+
 @contextmanager
 def interruptible(*signums: int):
     """Within the block each of ``signums`` (default SIGTERM) raises :class:`Interrupted`,
-    so ``except KeyboardInterrupt`` cleans up after ``kill PID`` as after Ctrl-C. The
-    previous handlers are restored on leaving (no-op outside the main thread)."""
+    so ``except KeyboardInterrupt`` cleans up after ``kill PID`` as after Ctrl-C. Yields
+    a :class:`Received` that records the first signal (a KeyboardInterrupt swallowed by
+    a ctypes callback is not lost; the "Exception ignored" report of one is not printed).
+    The previous handlers are restored on leaving (no-op outside the main thread)."""
     signums = signums or (signal.SIGTERM,)
+    received = Received()
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield received
         return
 
     def handler(signum, frame):
+        if received.signum is None:
+            received.signum = signum
         raise Interrupted(signum)
 
+    old_hook = sys.unraisablehook
+
+    def unraisable(report):
+        if isinstance(report.exc_value, Interrupted) and received.signum is not None:
+            return  # recorded, and acted on by the caller: not lost, no traceback
+        old_hook(report)
+
     old = {s: signal.signal(s, handler) for s in signums}
+    sys.unraisablehook = unraisable
     try:
-        yield
+        yield received
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+        sys.unraisablehook = old_hook
 
 
 def interrupted_exit(exc: KeyboardInterrupt) -> int:

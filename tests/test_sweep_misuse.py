@@ -393,3 +393,244 @@ def test_sweep_json_is_strict_json_with_an_infinite_radius(tmp_path):
     assert spec["config"]["vary"] == {"R": ["inf", 6250.0]}
     assert sweep.main(argv + ["--resume"]) == 0  # the saved settings compare equal
     assert [r["R"] for r in _rows(tmp_path / sweep.RESULTS)] == ["inf", "6250.0"]
+
+
+# --- 17. a Ctrl-C swallowed on its way (a ctypes callback) still interrupts -----------------
+
+def _swallowed_ctrl_c() -> None:
+    """Ctrl-C arriving while a ctypes callback runs, as numba's cache loading does: the
+    KeyboardInterrupt is raised inside the callback, where ctypes reports it ("Exception
+    ignored on calling ctypes callback function") and drops it."""
+    import ctypes
+    callback = ctypes.CFUNCTYPE(ctypes.c_int)(lambda: signal.raise_signal(signal.SIGINT) or 0)
+    callback()  # returns normally: the interruption is lost unless it was recorded
+
+
+def _interrupted_line(out: Path, saved: int, total: int = 4) -> str:
+    return (f"interrupted: {saved} of {total} points saved in {out / sweep.PARTIAL}; run the "
+            "same command with --resume to finish\n")
+
+
+@pytest.mark.parametrize("extra", [[], ["--jobs", "2"], ["--method", "continuation"],
+                                   ["--method", "continuation", "--jobs", "2"]],
+                         ids=["jobs1", "jobs2", "continuation", "continuation-jobs2"])
+def test_a_swallowed_ctrl_c_stops_the_sweep_after_the_point(extra, tmp_path, monkeypatch,
+                                                            capsys):
+    from railhunt import workers
+    real = workers.Local.unordered
+
+    def unordered(self, fn, calls):  # the Ctrl-C reaches this (the parent) process
+        inner = real(self, fn, calls)
+        try:
+            for result in inner:
+                _swallowed_ctrl_c()  # while the first result comes back
+                yield result
+        finally:
+            inner.close()
+
+    monkeypatch.setattr(workers.Local, "unordered", unordered)
+    out = tmp_path / "out"
+    assert sweep.main(SMALL + extra + ["--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    saved = 2 if "continuation" in extra else 1  # the first point, or the first line
+    assert err == _interrupted_line(out, saved)  # no "Exception ignored" traceback
+    assert _check_journal(out / sweep.PARTIAL, err, 4) == saved
+    assert not (out / sweep.RESULTS).exists()
+    monkeypatch.setattr(workers.Local, "unordered", real)
+    assert sweep.main(SMALL + extra + ["--out", str(out), "--resume"]) == 0
+    assert len(_rows(out / sweep.RESULTS)) == 4
+
+
+@pytest.mark.parametrize("method", ["search", "continuation"])
+def test_an_error_after_a_swallowed_ctrl_c_is_the_interruption(method, tmp_path, monkeypatch,
+                                                               capsys):
+    """A KeyboardInterrupt dropped inside a compiled call leaves numba's dispatcher with
+    an exception set: the call fails with a SystemError, which is the interruption (exit
+    130, no traceback), not a crash."""
+    name = "compute_point" if method == "search" else "compute_line"
+    real = getattr(sweep, name)
+    calls = []
+
+    def interrupted_second(*args):
+        calls.append(1)
+        if len(calls) == 2:
+            _swallowed_ctrl_c()
+            raise SystemError("CPUDispatcher(<function _hopf_newton>) returned a result "
+                              "with an exception set")
+        return real(*args)
+
+    monkeypatch.setattr(sweep, name, interrupted_second)
+    out = tmp_path / "out"
+    assert sweep.main(SMALL + ["--method", method, "--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    saved = 1 if method == "search" else 2
+    assert err == _interrupted_line(out, saved)
+    assert _check_journal(out / sweep.PARTIAL, err, 4) == saved
+
+
+def test_an_error_without_an_interruption_is_not_taken_for_one(tmp_path, monkeypatch):
+    def failing(*args):
+        raise SystemError("a bug")
+
+    monkeypatch.setattr(sweep, "compute_point", failing)
+    with pytest.raises(SystemError, match="a bug"):
+        sweep.main(SMALL + ["--out", str(tmp_path)])
+
+
+# --- 18. a new sweep leaves no plot of an old one ---------------------------------------------
+
+def test_a_new_sweep_removes_the_old_plot_as_it_does_the_old_results(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    assert sweep.main(SMALL + ["--out", str(out), "--plot"]) == 0
+    assert (out / sweep.PLOT).exists()
+    assert sweep.main(SMALL + ["--out", str(out), "--resume"]) == 0  # the same sweep:
+    assert (out / sweep.PLOT).exists()  # its plot is still its results'
+    other = ["--vary", "Kpx=4e5,8e5,1.2e6", "--dof", "6", "--creep", "linear", "--quiet"]
+    assert sweep.main(other + ["--out", str(out)]) == 0  # another sweep, without --plot
+    assert not (out / sweep.PLOT).exists()
+    assert len(_rows(out / sweep.RESULTS)) == 3
+    assert sweep.main(SMALL + ["--out", str(out), "--plot"]) == 0
+    monkeypatch.setattr(sweep, "compute_point", _Counting(sweep.compute_point, interrupt_at=1))
+    assert sweep.main(other + ["--out", str(out), "--plot"]) == 130  # interrupted: no plot
+    assert sorted(p.name for p in out.iterdir()) == [".lock", sweep.PARTIAL, sweep.SPEC]
+
+
+# --- 19. a grid over the size limit is refused before it is made ----------------------------
+
+LIMIT = 1_000_000  # points (README, --help)
+
+
+class _Made(Exception):
+    """The sweep went on to make its grid's points."""
+
+
+def _refuse_making(monkeypatch):
+    import numpy as np
+    for name in ("linspace", "geomspace"):
+        real = getattr(np, name)
+
+        def spaced(start, stop, num, *args, _real=real, **kwargs):
+            assert num <= LIMIT, f"{num} values made"
+            return _real(start, stop, num, *args, **kwargs)
+        monkeypatch.setattr(np, name, spaced)
+
+    def made(*args):
+        raise _Made
+    monkeypatch.setattr(sweep, "Point", made)
+
+
+OVERSIZE = {
+    "range": (["--vary", "Kpx=1e5:1e6:100000000"],
+              "--vary 'Kpx=1e5:1e6:100000000': NUM = 100000000 values, more than the "
+              "1,000,000 points a sweep may have"),
+    "log range": (["--vary", "Kpx=1e5:1e6:1000001", "--log"],
+                  "NUM = 1000001 values, more than the 1,000,000 points"),
+    "grid": (["--vary", "Kpx=1e5:1e6:1000", "--vary", "Csx=1e4:1e5:501", "--dof", "6,14"],
+             "the grid has 1,002,000 points (2 --dof x 1 --creep x 1000 Kpx x 501 Csx), more "
+             "than the 1,000,000 a sweep may have: use fewer values"),
+}
+
+
+@pytest.mark.parametrize("case", OVERSIZE, ids=list(OVERSIZE))
+def test_a_grid_over_the_limit_is_refused_before_it_is_made(case, tmp_path, monkeypatch,
+                                                            capsys):
+    argv, message = OVERSIZE[case]
+    _refuse_making(monkeypatch)
+    assert sweep.main(argv + ["--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: ") and message in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_grid_at_the_limit_is_made(tmp_path, monkeypatch):
+    _refuse_making(monkeypatch)
+    with pytest.raises(_Made):  # accepted: its points are being made
+        sweep.main(["--vary", "Kpx=1e5:1e6:1000", "--vary", "Csx=1e4:1e5:500", "--dof", "6,14",
+                    "--out", str(tmp_path / "out"), "--quiet"])
+
+
+# --- 20. a resume names what differs ------------------------------------------------------------
+
+@pytest.mark.parametrize("first, then", [("search", "continuation"), ("continuation", "search")])
+def test_resume_refuses_another_method(first, then, tmp_path, monkeypatch, capsys):
+    name = "compute_point" if first == "search" else "compute_line"
+    monkeypatch.setattr(sweep, name, _Counting(getattr(sweep, name), interrupt_at=1))
+    assert sweep.main(SMALL + ["--method", first, "--out", str(tmp_path)]) == 130
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    capsys.readouterr()
+    assert sweep.main(SMALL + ["--method", then, "--out", str(tmp_path), "--resume"]) == 2
+    assert capsys.readouterr().err == (
+        f"error: --resume: the sweep in {tmp_path} was made with --method {first}, not "
+        f"{then}; run the same command as before, or drop --resume\n")
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before  # untouched
+    assert json.loads(before[sweep.SPEC])["method"] == first
+
+
+def test_resume_of_a_record_without_a_method_takes_it_for_search(tmp_path, capsys):
+    assert sweep.main(SMALL + ["--out", str(tmp_path)]) == 0
+    spec = json.loads((tmp_path / sweep.SPEC).read_text())
+    del spec["method"]  # a sweep.json from before --method
+    (tmp_path / sweep.SPEC).write_text(json.dumps(spec))
+    assert sweep.main(SMALL + ["--out", str(tmp_path), "--resume", "--method", "continuation"]) == 2
+    assert "made with --method search, not continuation" in capsys.readouterr().err
+    assert sweep.main(SMALL + ["--out", str(tmp_path), "--resume"]) == 0
+
+
+def _swap(argv: list[str], old: str, new: str) -> list[str]:
+    return [new if a == old else a for a in argv]
+
+
+BASE = SMALL + ["--set", "Ksx=1e5"]
+OTHER_SETTINGS = {
+    "set": (_swap(BASE, "Ksx=1e5", "Ksx=2e5"), "Ksx = 100000 (--set or --params), not 200000"),
+    "set dropped": (BASE[:-2], "Ksx = 100000 (--set or --params), not 35000"),
+    "vary values": (_swap(BASE, "Csx=2e4,6e4", "Csx=2e4,7e4"),
+                    "Csx = 20000,60000 (--vary), not 20000,70000"),
+    "vary range": (_swap(BASE, "Kpx=4e5,8e5", "Kpx=1e5:3e6:30"),
+                   "Kpx = 400000,800000 (--vary), not 30 values from 100000 to 3000000"),
+    "vary names": (_swap(BASE, "Csx=2e4,6e4", "Kpy=1e5,2e5"), "--vary Kpx, Csx, not Kpx, Kpy"),
+    "speed range": (BASE + ["--speed-range", "10:600"], "--speed-range 10:700, not 10:600"),
+    "dof": (_swap(BASE, "6", "6,14"), "--dof 6, not 6,14"),
+    "creep": (_swap(BASE, "linear", "linear,nonlinear"), "--creep linear, not linear,nonlinear"),
+    "contact": (BASE + ["--contact", "flange"], "--contact tread, not flange"),
+    "equations": (BASE + ["--equations", "consistent"], "--equations paper, not consistent"),
+    "track": (BASE + ["--track", "tangent"], "--track curved, not tangent"),  # not R, phise
+    "track and R": (BASE + ["--track", "tangent", "--set", "R=5000"],
+                    "--track curved, not tangent; R = 6250 (--set or --params), not 5000"),
+    "two": (BASE + ["--contact", "flange", "--speed-range", "10:600"],
+            "--contact tread, not flange; --speed-range 10:700, not 10:600"),
+    "six": (_swap(_swap(BASE, "6", "6,14"), "Ksx=1e5", "Ksx=2e5")
+            + ["--contact", "flange", "--equations", "consistent", "--speed-range", "10:600",
+               "--method", "continuation"],
+            "--dof 6, not 6,14; --equations paper, not consistent; --contact tread, not "
+            "flange; --speed-range 10:700, not 10:600; Ksx = 100000 (--set or --params), "
+            "not 200000; and 1 more"),
+}
+
+
+@pytest.mark.parametrize("case", OTHER_SETTINGS, ids=list(OTHER_SETTINGS))
+def test_resume_names_the_settings_that_differ(case, tmp_path, monkeypatch, capsys):
+    argv, differ = OTHER_SETTINGS[case]
+    monkeypatch.setattr(sweep, "compute_point", _Counting(sweep.compute_point, interrupt_at=1))
+    assert sweep.main(BASE + ["--out", str(tmp_path)]) == 130
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    capsys.readouterr()
+    assert sweep.main(argv + ["--out", str(tmp_path), "--resume"]) == 2
+    assert capsys.readouterr().err == (
+        f"error: --resume: the sweep in {tmp_path} was made with {differ}; run the same "
+        "command as before, or drop --resume\n")
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before  # untouched
+
+
+# --- 21. an output folder that is a file ------------------------------------------------------
+
+@pytest.mark.parametrize("inside", [False, True], ids=["file", "folder-in-a-file"])
+def test_out_naming_a_file_says_it_is_a_file(inside, tmp_path, capsys):
+    path = tmp_path / "somefile"
+    path.write_text("kept\n")
+    out = path / "sub" if inside else path
+    assert sweep.main(SMALL + ["--out", str(out)]) == 2
+    said = (f"cannot be written: {path} is a file, not a folder" if inside
+            else "is a file, not a folder")
+    assert capsys.readouterr().err == f"error: output folder {out} {said}\n"
+    assert path.read_text() == "kept\n" and list(tmp_path.iterdir()) == [path]
