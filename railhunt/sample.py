@@ -133,11 +133,12 @@ def _run(args) -> int:
     values = designs.designs(dists, n, seed, args.design)
     record = json.loads(cli.json_text(_record(args, dists, n, seed, params, speed_range)))
     study = journal.Study(out, RECORD, ["design", *names, *RESULT_COLUMNS],
-                          ("design", *names), unit="design")
+                          ("design", *names), unit="design", products=(PLOT,))
     if args.resume:
         study.require_record()
     executor = cli.executor(args)  # a cluster is reached before anything is written
-    with executor, cli.folder_lock(out), cli.interruptible(signal.SIGTERM):
+    with executor, cli.folder_lock(out), \
+            cli.interruptible(signal.SIGTERM, signal.SIGINT) as received:
         base = dict(params.overrides)
         items = [((str(i), *(repr(v) for v in vals)),
                   (i, vals, names, base, args.dof, args.creep, args.track, speed_range,
@@ -145,7 +146,7 @@ def _run(args) -> int:
                  for i, vals in enumerate(values)]
         record["executor"] = executor.describe()
         rows, code = study.run(record, items, compute_design, executor, args.resume,
-                               args.quiet)
+                               args.quiet, received=received)
         if rows is None:
             return code
         summary = vcrstats.summarize(rows, speed_range, args.threshold)
