@@ -284,9 +284,9 @@ def _continue(ws: Workspace, st: _State, params: Parameters, name: str,
         if pr.speed_kmh > top:
             raise Fallback(f"the branch now ends below the probe at {pr.speed_kmh:.2f} km/h")
         if fold is None and pr.speed_kmh == hi:
-            probe = top_probe
+            probe, before = top_probe, top_before  # (only the band, past an exit)
         else:
-            probe = _probe_at(ws, params, pr.speed_kmh, pr.x)
+            probe, before = _probe_at(ws, params, pr.speed_kmh, pr.x), pr.margin
         probe.interior = pr.interior
         if pr.speed_kmh == lo and flags_at(ws, probe.x, params.vector(lo * KMH)):
             raise Fallback("a flag is raised at the lowest speed")
@@ -295,7 +295,6 @@ def _continue(ws: Workspace, st: _State, params: Parameters, name: str,
             above = [c.speed_kmh for c, _, _ in crossings if c.speed_kmh > pr.speed_kmh]
             probe = _relocate(ws, params, probe, max(below, default=lo),
                               min(above, default=top))
-        before = top_before if fold is None and pr.speed_kmh == hi else pr.margin
         _watch(before, probe.margin, f"the margin near {pr.speed_kmh:.2f} km/h",
                trend=pr.interior)
         probes.append(probe)
