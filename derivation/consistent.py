@@ -16,7 +16,10 @@ secondary longitudinal and vertical springs at ``+-b2``, dampers at ``+-b3``; th
 primary lateral dampers' wheelset ends sit on an arm ``L2 - L1`` from the axle. The
 primary lateral elements act ``hT`` below the truck's roll axis, the secondary
 lateral elements ``hc - hT`` below the car body's (the arms of (24), (26), (28), (30),
-(32)); the wheelset rolls with the rails, ``phi_w = lam y_w / a`` (35).
+(32)); the wheelset rolls with the rails, ``phi_w = lam y_w / a`` (35), or the profile
+contact's roll ``phi_w(y_w)``: the roll and its rate are named quantities of
+:mod:`derivation.forces` here, and the generalised force on ``y_w`` takes the roll's
+part by the chain rule (``phip_w = dphi_w/dy_w``).
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from derivation.forces import resolve, sym
 from derivation.symbols import COORDINATES_21, PARAM, TRUCKS, WHEELSETS, q, qd
 
 P = PARAM
@@ -55,7 +59,6 @@ def _rate(expr: sp.Expr) -> sp.Expr:
 
 
 def elements() -> list[Element]:
-    lam, a = P["lam"], P["a"]
     b1, b2, b3, L1, L2, Lc = (P[n] for n in ("b1", "b2", "b3", "L1", "L2", "Lc"))
     hT, hc = P["hT"], P["hc"]
     out: list[Element] = []
@@ -66,7 +69,7 @@ def elements() -> list[Element]:
             xj = L1 if j == 1 else -L1
             xd = L2 if j == 1 else -L2
             yw, psw = q(f"y_w{ij}"), q(f"psi_w{ij}")
-            phw = lam * yw / a
+            phw, phwd = sym(f"phi_w{ij}"), sym(f"phidot_w{ij}")
             lat = yt + xj * pst + hT * pht - yw
             # the damper acts at +-L2: its wheelset end sits on an arm L2 - L1 from the
             # axle, so it joins the same two material points under any rigid motion
@@ -83,8 +86,8 @@ def elements() -> list[Element]:
                 Element(f"primary vertical spring, wheelset {ij}", P["Kpz"],
                         (zt + b1 * (pht - phw), zt - b1 * (pht - phw)), "spring", "27, 28"),
                 Element(f"primary vertical damper, wheelset {ij}", P["Cpz"],
-                        (_rate(zt + b1 * (pht - phw)), _rate(zt - b1 * (pht - phw))), "damper",
-                        "27, 28"),
+                        (_rate(zt + b1 * pht) - b1 * phwd, _rate(zt - b1 * pht) + b1 * phwd),
+                        "damper", "27, 28"),
             ]
         xi = Lc if i == 1 else -Lc
         yc, zc, phc, thc, psc = (q(f"{n}_c") for n in ("y", "z", "phi", "theta", "psi"))
@@ -131,7 +134,18 @@ SUSPENSION_OF.update({"y_c": "F_syc", "z_c": "F_szc", "phi_c": "M_sxc", "theta_c
                       "psi_c": "M_szc"})
 
 
-def generalized_forces() -> dict[str, sp.Expr]:
-    """``Q_q = -dV/dq - dD/dq'`` for each of the 21 coordinates (expanded)."""
+def generalized_forces(raw: bool = False) -> dict[str, sp.Expr]:
+    """``Q_q = -dV/dq - dD/dq'`` for each of the 21 coordinates (expanded), the wheelset
+    roll ``phi_w(y_w)`` and its rate ``phip_w(y_w) ydot_w`` differentiated by the chain
+    rule. ``raw``: the roll, its slope and its rate left as their symbols (for a model
+    that takes them from the profile table); otherwise those of (35) substituted."""
     V, D = potential_and_dissipation()
-    return {c: sp.expand(-sp.diff(V, q(c)) - sp.diff(D, qd(c))) for c in COORDINATES_21}
+    out = {}
+    for c in COORDINATES_21:
+        Q = -sp.diff(V, q(c)) - sp.diff(D, qd(c))
+        if c.startswith("y_w"):
+            ij = c[3:]
+            slope = sym(f"phip_w{ij}")
+            Q += -sp.diff(V, sym(f"phi_w{ij}")) * slope - sp.diff(D, sym(f"phidot_w{ij}")) * slope
+        out[c] = sp.expand(Q if raw else resolve(Q))
+    return out

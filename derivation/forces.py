@@ -96,11 +96,15 @@ for i in TRUCKS:
         y, yd = q(f"y_w{ij}"), qd(f"y_w{ij}")
         psi, psid = q(f"psi_w{ij}"), qd(f"psi_w{ij}")
         _add(f"phi_w{ij}", "35", rf"\phi_{{w{ij}}}", lam * y / a)
-        _add(f"phidot_w{ij}", "35", rf"\dot{{\phi}}_{{w{ij}}}", lam * yd / a)
+        # d phi_w / d y_w: the roll rate is phidot_w = phip_w * ydot_w
+        _add(f"phip_w{ij}", "35", rf"\phi'_{{w{ij}}}", lam / a)
+        _add(f"phidot_w{ij}", "35", rf"\dot{{\phi}}_{{w{ij}}}", sym(f"phip_w{ij}") * yd)
         _add(f"r_L{ij}", "35", rf"r_{{L{ij}}}", r0 + lam * y)
         _add(f"r_R{ij}", "35", rf"r_{{R{ij}}}", r0 - lam * y)
+        _add(f"delta_L{ij}", "35", rf"\delta_{{L{ij}}}", lam)
+        _add(f"delta_R{ij}", "35", rf"\delta_{{R{ij}}}", lam)
         rL, rR, phw, phwd = (sym(f"{n}{ij}") for n in ("r_L", "r_R", "phi_w", "phidot_w"))
-        delta_L = delta_R = lam  # (35)
+        delta_L, delta_R = sym(f"delta_L{ij}"), sym(f"delta_R{ij}")
 
         _add(f"N_Lz{ij}", "20", rf"N_{{Lz{ij}}}", NORMAL_LOAD / 2)
         _add(f"N_Rz{ij}", "20", rf"N_{{Rz{ij}}}", NORMAL_LOAD / 2)
@@ -321,3 +325,28 @@ for i in TRUCKS:
             # as Polach prints it (0/0 at eps = 0); the model uses polach_factor(eps^2)
             _add(f"c_{k}{ij}", POLACH_EQ, rf"c_{{{k}{ij}}}",
                  (kA / (1 + (kA * eps) ** 2) + sp.atan(kS * eps) / eps) / 2)
+
+# --- Profile contact: beyond the paper (MODEL.md, "Profile contact") ----------------
+# With real wheel and rail profiles the quantities (35) fixes become functions of each
+# wheelset's lateral displacement y, computed from the profiles and the track setup
+# (railhunt.wheelrail) and handed to the kernels as a table at run time: one generated
+# model serves every profile. The kernels take each function's value and derivatives in
+# y from the table (railhunt.model.contactfn), never a symbolic form of it.
+
+#: the equation label of the profile contact terms (they have no number in the paper)
+PROFILE_EQ = "profile"
+#: the contact functions of a wheelset, in the order of the run-time table: the rolling
+#: radii less r0 (m), the contact angles (rad) and the wheelset roll (rad)
+PROFILE_FUNCTIONS = ("r_L", "r_R", "delta_L", "delta_R", "phi_w")
+#: the highest derivative in y of a contact function any kernel takes from the table
+#: (the trilinear form C of a term in phidot_w = phi_w'(y) ydot needs phi_w'''')
+PROFILE_ORDER = 4
+
+
+class ContactFunction(sp.Function):
+    """``ContactFunction(k, n, y)``: the n-th derivative in ``y`` of the contact function
+    ``PROFILE_FUNCTIONS[k]`` at the wheelset displacement ``y``, read from the run-time
+    table (printed as a call of ``railhunt.model.contactfn.contact_function``)."""
+
+    nargs = 3
+    is_real = True

@@ -43,6 +43,12 @@ import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
 
 from derivation.model import Intermediate, ModelDescription
+from derivation.params import KERNEL_PARAMS
+
+#: where the profile contact's table starts in the parameter vector: after every kernel
+#: parameter but the speed, which is always the last element (``p[p.shape[0] - 1]``),
+#: so a vector without a table is the kernel parameters alone
+TABLE_BASE = len(KERNEL_PARAMS) - 1
 
 
 class UnknownSymbolError(ValueError):
@@ -52,6 +58,10 @@ class UnknownSymbolError(ValueError):
 class KernelPrinter(PythonCodePrinter):
     """Prints scalar expressions for numba: float literals, ``math`` functions,
     ``Piecewise`` as conditional expressions."""
+
+    def _print_ContactFunction(self, expr):
+        k, n, y = expr.args
+        return f"contact_function(p, {TABLE_BASE}, {int(k)}, {int(n)}, {self._print(y)})"
 
     def _print_Rational(self, expr):
         return repr(float(expr))
@@ -345,9 +355,11 @@ def schedule(model: ModelDescription, targets: list[tuple[str, sp.Expr]],
     for i, s in enumerate(model.states):
         if s in used:
             inputs.append(f"{s.name} = x[{i}]")
+    last = len(model.params) - 1
     for j, s in enumerate(model.params):
         if s in used:
-            inputs.append(f"{s.name} = p[{j}]")
+            # the speed is the last element: a profile table sits before it
+            inputs.append(f"{s.name} = p[p.shape[0] - 1]" if j == last else f"{s.name} = p[{j}]")
     for array, symbols in vectors:
         inputs += [f"{s.name} = {array}[{i}]" for i, s in enumerate(symbols) if s in used]
     return KernelSource(tuple(inputs), tuple(inter_lines), tuple(cse_lines), out_lines,

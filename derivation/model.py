@@ -31,15 +31,19 @@ CREEPS = ("linear", "nonlinear", "polach")
 #: suspension forces from potential energy and dissipation (derivation.consistent)
 EQUATIONS = ("paper", "consistent")
 #: "tread": the paper's tread contact only; "flange": with the dead-band lateral flange
-#: force of each wheelset (MODEL.md, "Beyond the paper: flange contact"). A generated
-#: module carries every contact law; its kernels take the law's index in this tuple
-#: (``LAW``) as an argument, and a thin entry point per law binds it.
-CONTACTS = ("tread", "flange")
+#: force of each wheelset (MODEL.md, "Beyond the paper: flange contact"); "profile": the
+#: contact functions of real wheel and rail profiles in place of (35), from a table at
+#: run time (MODEL.md, "Beyond the paper: profile contact"). A generated module carries
+#: every contact law; its kernels take the law's index in this tuple (``LAW``) as an
+#: argument, and a thin entry point per law binds it.
+CONTACTS = ("tread", "flange", "profile")
 #: the contact law of a generated kernel: ``CONTACTS.index(contact)`` (an argument of the
 #: kernel, not a parameter: it selects terms, nothing is differentiated with respect to it)
 LAW = sp.Symbol("law", integer=True)
 #: 1 where the law has the dead-band flange force, 0 where it has not
 FLANGE_SWITCH = sp.Symbol("c_fl", real=True)
+#: 1 where the law takes the contact functions from the profile table, 0 where (35) holds
+PROFILE_SWITCH = sp.Symbol("c_pr", real=True)
 
 _REMOVED_14 = {"z_t1", "phi_t1", "z_t2", "phi_t2", "z_c", "phi_c"}
 
@@ -146,6 +150,39 @@ def creep_terms(i: int, j: int, c_left: sp.Expr, c_right: sp.Expr) -> tuple[sp.E
             -a * (c_left * FLx - c_right * FRx) + c_left * MLz + c_right * MRz)
 
 
+def general_wheelset_motions(i: int, j: int, creep: str) -> list[Motion]:
+    """(36)-(37) (or (38)-(39) with linear creep) as the profile contact needs them
+    (MODEL.md, "Profile contact"): the creep terms of :func:`creep_terms` from each
+    wheel's Kalker forces, the lateral force and yaw moment of the normal forces
+    (``G_lat_ij``, ``G_yaw_ij``) and the gyroscopic moment ``-I_wy (V/r0) phidot_w``.
+
+    With the contact functions of (35) this is the paper's pair exactly (the creep terms
+    reduce to the alpha-terms of (36)-(37), the normal forces to ``-load (lam/a) y`` and
+    ``load a lam psi``); the generated modules use it for every contact law, with
+    ``G_lat``, ``G_yaw`` and the geometry chosen by the law (:func:`_geometry`).
+    """
+    V, kappa, phise, g, mw = P["V"], P["kappa"], P["phise"], P["g"], P["mw"]
+    ij = f"{i}{j}"
+    if creep == "polach":
+        c_left, c_right, eqs = sym(f"c_L{ij}"), sym(f"c_R{ij}"), ("36", "37")
+    elif creep == "nonlinear":
+        c_left = c_right = alpha_symbol(i, j)
+        eqs = ("36", "37")
+    else:
+        c_left, c_right, eqs = sp.Integer(1), sp.Integer(1), ("38", "39")
+    force, moment = creep_terms(i, j, c_left, c_right)
+    g_lat, g_yaw = (sp.Symbol(f"G_{k}{ij}", real=True) for k in ("lat", "yaw"))
+    lateral = Motion(
+        f"y_w{ij}", eqs[0], mw * (qdd(f"y_w{ij}") - V**2 * kappa),
+        force + g_lat - (F.W_ext + mw * g) * phise + V**2 * F.W_ext * kappa / g
+        + sym(f"F_sy{ij}"), F.PROFILE_EQ)
+    yaw = Motion(
+        f"psi_w{ij}", eqs[1], P["Iwz"] * qdd(f"psi_w{ij}"),
+        moment + g_yaw - P["Iwy"] * V / P["r0"] * sym(f"phidot_w{ij}") + sym(f"M_sz{ij}"),
+        F.PROFILE_EQ)
+    return [lateral, yaw]
+
+
 def polach_wheelset_motions(i: int, j: int) -> list[Motion]:
     """(36)-(37) with Polach's law: the creep terms of the wheelset, with each wheel's
     Kalker forces scaled by its own factor ``c_k = F_k / F*_k`` (:func:`creep_terms`)."""
@@ -172,15 +209,18 @@ def motions(creep: str, equations: str = "paper",
     if contact is not None:
         _check_contact(contact)
     out: dict[str, Motion] = {}
+    general = contact in (None, "profile")
     for i in TRUCKS:
         for j in WHEELSETS:
-            if creep == "nonlinear":
+            if general:
+                pair = general_wheelset_motions(i, j, creep)
+            elif creep == "nonlinear":
                 pair = _wheelset_motions(i, j, alpha_symbol(i, j), ("36", "37"))
             elif creep == "polach":
                 pair = polach_wheelset_motions(i, j)
             else:
                 pair = _wheelset_motions(i, j, sp.Integer(1), ("38", "39"))
-            if contact != "tread":
+            if contact in (None, "flange"):
                 force = sym(f"F_fl{i}{j}")
                 lat = pair[0]
                 pair[0] = Motion(lat.coord, lat.eq, lat.lhs,
@@ -190,10 +230,18 @@ def motions(creep: str, equations: str = "paper",
     out.update({m.coord: m for m in _body_motions()})
     if equations == "consistent":
         from derivation.consistent import SUSPENSION_OF, generalized_forces
-        Q = generalized_forces()
+        # with the profile's roll the wheelset roll stays a function of y (chain rule)
+        Q = generalized_forces(raw=general)
         swap = {sym(SUSPENSION_OF[c]): Q[c] for c in COORDINATES_21}
         out = {c: Motion(m.coord, m.eq, m.lhs, m.rhs.xreplace(swap), "consistent")
                for c, m in out.items()}
+    elif general:
+        # (28) prints the wheelset roll of the primary vertical suspension as (lam/a) y:
+        # with the profile's roll phi_w(y) it is the roll itself
+        for i in TRUCKS:
+            m = out[f"phi_t{i}"]
+            out[m.coord] = Motion(m.coord, m.eq, m.lhs, m.rhs + _roll_correction(i, contact),
+                                  m.note)
     return {c: out[c] for c in COORDINATES_21}
 
 
@@ -277,6 +325,19 @@ class ModelDescription:
         return out
 
 
+def _roll_correction(i: int, contact: str | None) -> sp.Expr:
+    """What (28) lacks on truck i where the roll is the profile's: ``2 b1^2 (Kpz (phi_w -
+    lam y / a) + Cpz (phidot_w - lam ydot / a))`` summed over its wheelsets, times the
+    profile switch (0 for the laws of (35), where it vanishes identically)."""
+    lam, a, b1 = P["lam"], P["a"], P["b1"]
+    total = sp.Integer(0)
+    for j in WHEELSETS:
+        ij = f"{i}{j}"
+        total += 2 * b1**2 * (P["Kpz"] * (sym(f"phi_w{ij}") - lam * q(f"y_w{ij}") / a)
+                              + P["Cpz"] * (sym(f"phidot_w{ij}") - lam * qd(f"y_w{ij}") / a))
+    return (PROFILE_SWITCH if contact is None else sp.Integer(1)) * total
+
+
 def _check_contact(contact: str) -> None:
     if contact not in CONTACTS:
         raise ValueError(f"unknown contact {contact!r}; choose from {', '.join(CONTACTS)}")
@@ -292,7 +353,103 @@ def wheelsets_of(dof: int) -> list[tuple[int, int]]:
     return [(i, j) for i in TRUCKS for j in WHEELSETS if f"y_w{i}{j}" in coords]
 
 
-def _creep_intermediates(i: int, j: int) -> list[Intermediate]:
+def _geometry_of(ij: str, contact: str | None):
+    """The substitution that makes a Kalker force or creepage of wheelset ij take its
+    geometry from :func:`_geometry` (the laws chosen at run time, or the profile's):
+    ``r_k -> r0 + dr_k``, ``delta_k -> sdelta_k`` (the spin's sin(delta)), the roll rate
+    kept as its intermediate; None for the laws of (35) alone (fully resolved)."""
+    if contact in ("tread", "flange"):
+        return None
+    r0 = P["r0"]
+    return {sym(f"r_L{ij}"): r0 + sp.Symbol(f"dr_L{ij}", real=True),
+            sym(f"r_R{ij}"): r0 + sp.Symbol(f"dr_R{ij}", real=True),
+            sym(f"delta_L{ij}"): sp.Symbol(f"sdelta_L{ij}", real=True),
+            sym(f"delta_R{ij}"): sp.Symbol(f"sdelta_R{ij}", real=True)}
+
+
+def _resolved(key: str, ij: str, contact: str | None) -> sp.Expr:
+    """The named quantity ``key`` of wheelset ij in states, parameters and the geometry
+    intermediates of its contact law (:func:`_geometry_of`), expanded."""
+    sub = _geometry_of(ij, contact)
+    if sub is None:
+        return sp.expand(resolve(sym(key)))
+    return sp.expand(resolve(resolve(sym(key), frozenset(
+        [f"r_L{ij}", f"r_R{ij}", f"delta_L{ij}", f"delta_R{ij}", f"phidot_w{ij}"])).xreplace(sub),
+        frozenset([f"phidot_w{ij}"])))
+
+
+def _geometry(i: int, j: int, contact: str | None) -> list[Intermediate]:
+    """The contact geometry of wheelset ij where it is chosen at run time (``contact``
+    None) or is the profile's: the table's functions (:func:`_table_intermediates`) and,
+    from them or from (35) by the law (``cone = 1 - c_pr``),
+
+    - ``dr_k = r_k - r0``, ``sdelta_k = sin(delta_k)`` (the spin term; ``lam`` for (35),
+      the paper's small-angle form), ``phi_w``, ``phip_w = dphi_w/dy``,
+      ``phidot_w = phip_w ydot``;
+    - ``tan_L = tan(delta_L + phi_w)``, ``tan_R = tan(delta_R - phi_w)`` and the normal
+      forces' lateral force ``G_lat = -N_z (tan_L - tan_R)`` and yaw moment
+      ``G_yaw = N_z a psi (tan_L + tan_R)`` (MODEL.md); for (35) the paper's
+      ``-2 N_z phi_w`` and ``2 N_z a lam psi``.
+    """
+    ij = f"{i}{j}"
+    lam, a = P["lam"], P["a"]
+    y, yd, psi = q(f"y_w{ij}"), qd(f"y_w{ij}"), q(f"psi_w{ij}")
+    sw = PROFILE_SWITCH if contact is None else sp.Integer(1)
+    cone = 1 - sw
+    T = {fn: [table_symbol(fn, n, ij) for n in range(F.PROFILE_ORDER + 1)]
+         for fn in F.PROFILE_FUNCTIONS}
+    R = lambda name: sp.Symbol(f"{name}{ij}", real=True)  # noqa: E731
+    nz = resolve(F.NORMAL_LOAD / 2)
+    phw, phip, phid = sym(f"phi_w{ij}"), sym(f"phip_w{ij}"), sym(f"phidot_w{ij}")
+    tl, tr = R("tan_L"), R("tan_R")
+    items = _table_intermediates(i, j, contact)
+    items += [
+        Intermediate(R("dr_L"), cone * lam * y + T["r_L"][0], F.PROFILE_EQ),
+        Intermediate(R("dr_R"), -cone * lam * y + T["r_R"][0], F.PROFILE_EQ),
+        Intermediate(R("sdelta_L"), cone * lam + sp.sin(T["delta_L"][0]), F.PROFILE_EQ),
+        Intermediate(R("sdelta_R"), cone * lam + sp.sin(T["delta_R"][0]), F.PROFILE_EQ),
+        Intermediate(phw, cone * lam * y / a + T["phi_w"][0], F.PROFILE_EQ),
+        Intermediate(phip, cone * lam / a + T["phi_w"][1], F.PROFILE_EQ),
+        Intermediate(phid, phip * yd, F.PROFILE_EQ),
+        Intermediate(tl, sp.tan(T["delta_L"][0] + phw), F.PROFILE_EQ),
+        Intermediate(tr, sp.tan(T["delta_R"][0] - phw), F.PROFILE_EQ),
+        Intermediate(R("G_lat"), cone * (-2 * nz * phw) - sw * nz * (tl - tr), F.PROFILE_EQ),
+        Intermediate(R("G_yaw"), cone * 2 * nz * a * lam * psi + sw * nz * a * psi * (tl + tr),
+                     F.PROFILE_EQ),
+    ]
+    return items
+
+
+def table_symbol(fn: str, n: int, ij: str) -> sp.Symbol:
+    """``T_<fn><n>_<ij>``: the n-th derivative in y of contact function ``fn`` of
+    wheelset ij, from the table."""
+    return sp.Symbol(f"T_{fn}{n}_{ij}", real=True)
+
+
+def _table_intermediates(i: int, j: int, contact: str | None) -> list[Intermediate]:
+    """The contact functions of wheelset ij and their derivatives in y up to
+    :data:`~derivation.forces.PROFILE_ORDER`, each read from the table
+    (:class:`~derivation.forces.ContactFunction`) with the rule ``d T_n / dy = T_(n+1)``
+    (the next one beyond is named ``..._not_formed`` and defined nowhere: a kernel that
+    needed it would fail to compile, naming it). Where the law is chosen at run time each
+    is 0 unless the law is the profile's, and the table is not read."""
+    ij = f"{i}{j}"
+    y = q(f"y_w{ij}")
+    profile = CONTACTS.index("profile")
+    items = []
+    for k, fn in enumerate(F.PROFILE_FUNCTIONS):
+        names = [table_symbol(fn, n, ij) for n in range(F.PROFILE_ORDER + 1)]
+        names.append(sp.Symbol(f"T_{fn}{F.PROFILE_ORDER + 1}_{ij}_not_formed", real=True))
+        for n in range(F.PROFILE_ORDER + 1):
+            value = F.ContactFunction(sp.Integer(k), sp.Integer(n), y)
+            expr = value if contact == "profile" else sp.Piecewise(
+                (value, sp.Eq(LAW, profile)), (sp.Integer(0), True))
+            items.append(Intermediate(names[n], expr, F.PROFILE_EQ,
+                                      partials=((y, names[n + 1]),)))
+    return items
+
+
+def _creep_intermediates(i: int, j: int, contact: str | None = "tread") -> list[Intermediate]:
     """Kalker forces, their norms, beta (18)-(19) and alpha (17) of wheelset ij.
 
     Each non-smooth function is one named intermediate whose derivative is itself
@@ -302,9 +459,12 @@ def _creep_intermediates(i: int, j: int) -> list[Intermediate]:
     """
     ij = f"{i}{j}"
     items = []
-    for key in (f"Fs_Lx{ij}", f"Fs_Ly{ij}", f"Fs_Rx{ij}", f"Fs_Ry{ij}"):
-        # expanded: 1 + a kappa - r_L/r0 cancels exactly to a kappa - lam y/r0
-        items.append(Intermediate(sym(key), sp.expand(resolve(sym(key))), LIBRARY[key].eq))
+    general = contact in (None, "profile")
+    keys = [f"Fs_Lx{ij}", f"Fs_Ly{ij}", f"Fs_Rx{ij}", f"Fs_Ry{ij}"]
+    for key in keys + ([f"Ms_Lz{ij}", f"Ms_Rz{ij}"] if general else []):
+        # expanded: 1 + a kappa - r_L/r0 cancels exactly to a kappa - lam y/r0 (to
+        # a kappa - dr_L/r0 with the geometry of the law chosen at run time)
+        items.append(Intermediate(sym(key), _resolved(key, ij, contact), LIBRARY[key].eq))
     for k in "LR":
         fx, fy, norm = sym(f"Fs_{k}x{ij}"), sym(f"Fs_{k}y{ij}"), sym(f"Fn_{k}{ij}")
         inv = sp.Symbol(f"Fn_inv_{k}{ij}", real=True)
@@ -327,7 +487,7 @@ def _creep_intermediates(i: int, j: int) -> list[Intermediate]:
     return items
 
 
-def _polach_intermediates(i: int, j: int) -> list[Intermediate]:
+def _polach_intermediates(i: int, j: int, contact: str | None = "tread") -> list[Intermediate]:
     """Polach's law on the two wheels of wheelset ij (derivation.forces, docs/creep.md).
 
     Kept from :func:`_creep_intermediates`: the Kalker forces, their norms and beta (18)
@@ -338,9 +498,11 @@ def _polach_intermediates(i: int, j: int) -> list[Intermediate]:
     norm of them is differentiated, and ``c`` is exact at ``F* = 0``).
     """
     ij = f"{i}{j}"
-    items = [m for m in _creep_intermediates(i, j) if not m.symbol.name.startswith("alpha")]
-    for key in (f"Ms_Lz{ij}", f"Ms_Rz{ij}"):
-        items.append(Intermediate(sym(key), sp.expand(resolve(sym(key))), LIBRARY[key].eq))
+    items = [m for m in _creep_intermediates(i, j, contact)
+             if not m.symbol.name.startswith("alpha")]
+    if contact in ("tread", "flange"):  # the general form has them already
+        for key in (f"Ms_Lz{ij}", f"Ms_Rz{ij}"):
+            items.append(Intermediate(sym(key), _resolved(key, ij, contact), LIBRARY[key].eq))
     load = resolve(F.NORMAL_LOAD / 2)  # Q = N_kz of (20), both wheels alike
     for k in "LR":
         vx, vy, w = sym(f"vx_{k}{ij}"), sym(f"vy_{k}{ij}"), sym(f"w_{k}{ij}")
@@ -348,7 +510,7 @@ def _polach_intermediates(i: int, j: int) -> list[Intermediate]:
         fx, fy = sym(f"Fs_{k}x{ij}"), sym(f"Fs_{k}y{ij}")
         mu_k = sym(f"mu_{k}{ij}")
         for v in (vx, vy):
-            items.append(Intermediate(v, sp.expand(resolve(v)), F.POLACH_EQ))
+            items.append(Intermediate(v, _resolved(v.name, ij, contact), F.POLACH_EQ))
         # dw = (vx dvx + vy dvy) / w, taken as 0 at w = 0 (a subgradient), as for (19)
         items.append(Intermediate(w, sp.sqrt(vx**2 + vy**2), F.POLACH_EQ,
                                   partials=((vx, vx * winv), (vy, vy * winv))))
@@ -410,17 +572,28 @@ def _law_intermediates() -> list[Intermediate]:
     """The switches of the contact law chosen at run time: piecewise constant in the law,
     which is not differentiated (their derivatives are 0)."""
     flange = CONTACTS.index("flange")
+    profile = CONTACTS.index("profile")
     return [Intermediate(FLANGE_SWITCH, sp.Piecewise((sp.Integer(1), sp.Eq(LAW, flange)),
                                                      (sp.Integer(0), True)),
-                         "flange", partials=())]
+                         "flange", partials=()),
+            Intermediate(PROFILE_SWITCH, sp.Piecewise((sp.Integer(1), sp.Eq(LAW, profile)),
+                                                      (sp.Integer(0), True)),
+                         F.PROFILE_EQ, partials=())]
 
 
-def _polach_kept(creep: str) -> list[str]:
-    """The named quantities Polach's wheelset equations keep as intermediates."""
-    if creep != "polach":
+def _polach_kept(creep: str, contact: str | None = "tread") -> list[str]:
+    """The named quantities Polach's wheelset equations (and, where the law is chosen at
+    run time or is the profile's, every creep law's) keep as intermediates."""
+    general = contact in (None, "profile")
+    if creep != "polach" and not general:
         return []
-    return [f"{name}{k}{c}{i}{j}" for i in TRUCKS for j in WHEELSETS for k in "LR"
-            for name, c in (("c_", ""), ("Fs_", "x"), ("Fs_", "y"), ("Ms_", "z"))]
+    kept = [f"{name}{k}{c}{i}{j}" for i in TRUCKS for j in WHEELSETS for k in "LR"
+            for name, c in (("c_", ""), ("Fs_", "x"), ("Fs_", "y"), ("Ms_", "z"))
+            if name != "c_" or creep == "polach"]
+    if general:
+        kept += [f"{name}{i}{j}" for i in TRUCKS for j in WHEELSETS
+                 for name in ("phi_w", "phip_w", "phidot_w")]
+    return kept
 
 
 def module_name(dof: int, creep: str, equations: str = "paper",
@@ -452,7 +625,7 @@ def build_model(dof: int, creep: str, equations: str = "paper",
     all_motions = motions(creep, equations, contact)
     keep = frozenset([f"alpha_{i}{j}" for i in TRUCKS for j in WHEELSETS]
                      + [f"e_fl{i}{j}" for i in TRUCKS for j in WHEELSETS]
-                     + _polach_kept(creep))
+                     + _polach_kept(creep, contact))
 
     accelerations, eqs = [], []
     for c in coords:
@@ -464,9 +637,11 @@ def build_model(dof: int, creep: str, equations: str = "paper",
 
     intermediates: list[Intermediate] = _law_intermediates() if contact is None else []
     for i, j in wheelsets_of(dof):
-        intermediates += (_polach_intermediates(i, j) if creep == "polach"
-                          else _creep_intermediates(i, j))
-        if contact != "tread":
+        if contact in (None, "profile"):
+            intermediates += _geometry(i, j, contact)
+        intermediates += (_polach_intermediates(i, j, contact) if creep == "polach"
+                          else _creep_intermediates(i, j, contact))
+        if contact in (None, "flange"):
             intermediates += _flange_intermediates(i, j)
     creep_outputs = tuple(sym(f"beta_{i}{j}") for i, j in wheelsets_of(dof))
     # Polach: the slip velocities, where the friction law is not differentiable
