@@ -147,7 +147,10 @@ def add_model_args(ap: argparse.ArgumentParser, multiple: bool, default_dof=20,
                          "consistent: derived from the springs' energy (see the audit)")
     ap.add_argument("--contact", choices=kernels.CONTACTS, default="tread",
                     help="tread: the paper's tread contact only (default); flange: with the "
-                         "flange force Kr beyond the clearance delta of each wheelset")
+                         "flange force Kr beyond the clearance delta of each wheelset; "
+                         "profile: on wheel and rail profiles (the options below, the setup "
+                         "parameters gauge, rail_incl, flange_back; docs/contact.md)")
+    add_profile_args(ap)
     ap.add_argument("--track", choices=("curved", "tangent"), default="curved",
                     help="curved: the Appendix curve R = 6250 m, phise = 0.0873 rad "
                          "(default); tangent: R = inf, phise = 0")
@@ -162,6 +165,61 @@ def add_model_args(ap: argparse.ArgumentParser, multiple: bool, default_dof=20,
                          "--set Kpx=1.2e6 --set R=4000")
     ap.add_argument("--speed-range", default="10:700", metavar="LO:HI",
                     help="speed range in km/h (default 10:700)")
+
+
+#: the options of the profile contact: (flag, destination, default, help)
+PROFILE_OPTIONS = (
+    ("--wheel", "wheel", "S1002", "the wheel profile: S1002 or a two-column file (default "
+     "S1002)"),
+    ("--wheel-left", "wheel_left", None, "the left wheel's (default --wheel)"),
+    ("--wheel-right", "wheel_right", None, "the right wheel's (default --wheel)"),
+    ("--rail", "rail", "60E1", "the rail profile: 60E1 (UIC60) or a two-column file "
+     "(default 60E1)"),
+    ("--rail-left", "rail_left", None, "the left rail's (default --rail)"),
+    ("--rail-right", "rail_right", None, "the right rail's (default --rail)"),
+    ("--smoothing", "smoothing", None, "the contact functions' smoothing length (Gaussian "
+     "standard deviation), mm (default 0.5; 0: none)"),
+    ("--table-range", "table_range", None, "the contact table's half range of lateral "
+     "displacements, mm (default 12)"),
+)
+
+
+def add_profile_args(ap: argparse.ArgumentParser) -> None:
+    """The profile contact's options (used with ``--contact profile`` only)."""
+    g = ap.add_argument_group("profile contact (with --contact profile)")
+    for flag, dest, default, text in PROFILE_OPTIONS:
+        g.add_argument(flag, dest=dest, default=None, metavar="MM" if default is None and
+                       dest in ("smoothing", "table_range") else "NAME|FILE", help=text)
+    g.add_argument("--conical-table", action="store_true",
+                   help="the paper's conical geometry (35) as the table instead of the "
+                        "profiles: the profile law's check against --contact tread")
+
+
+def profile_contact(args):
+    """The :class:`railhunt.wheelrail.vehicle.ProfileContact` the options describe.
+
+    Raises:
+        ParameterError: a bad number, naming its option.
+    """
+    from railhunt.wheelrail import vehicle
+    kw = {}
+    for flag, dest in (("--smoothing", "smoothing"), ("--table-range", "table_range")):
+        text = getattr(args, dest, None)
+        if text is not None:
+            kw["smoothing_mm" if dest == "smoothing" else "range_mm"] = to_float(flag, text)
+    wheel, rail = args.wheel or "S1002", args.rail or "60E1"
+    try:
+        return vehicle.ProfileContact(
+            args.wheel_left or wheel, args.wheel_right or wheel, args.rail_left or rail,
+            args.rail_right or rail, conical=bool(args.conical_table), **kw)
+    except vehicle.ProfileContactError as exc:
+        flag = "--smoothing" if "smoothing" in str(exc) else "--table-range"
+        raise ParameterError(f"{flag}: {exc}") from None
+
+
+def _profile_options_given(args) -> list[str]:
+    given = [flag for flag, dest, _, _ in PROFILE_OPTIONS if getattr(args, dest, None) is not None]
+    return given + (["--conical-table"] if getattr(args, "conical_table", False) else [])
 
 
 def add_output_arg(ap: argparse.ArgumentParser, default: Path, more: str = "") -> None:
@@ -258,6 +316,15 @@ def parameters(args, varied: dict | None = None, flag: str = "--vary") -> Parame
         warnings.warn(UnusedParameterWarning(
             f"{unused_text(unused, contact)}: the results are those without "
             f"{'it' if len(unused) == 1 else 'them'}"), stacklevel=2)
+    if contact == "profile":
+        params = params.with_profile(profile_contact(args))
+        params.contact_table()  # the profiles read and the geometry computed: errors now
+    elif _profile_options_given(args):
+        given = _profile_options_given(args)
+        warnings.warn(UnusedParameterWarning(
+            f"{', '.join(given)}: {'an option' if len(given) == 1 else 'options'} of "
+            f"--contact profile; with --contact {contact} the results are those without "
+            f"{'it' if len(given) == 1 else 'them'}"), stacklevel=2)
     return params
 
 

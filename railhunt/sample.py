@@ -39,10 +39,10 @@ PLOT = "sample.png"
 
 def compute_design(index: int, values: tuple[float, ...], names: tuple[str, ...], base: dict,
                    dof: int, creep: str, track: str, speed_range: tuple[float, float],
-                   equations: str, contact: str = "tread") -> dict:
+                   equations: str, contact: str = "tread", profile=None) -> dict:
     """One design: its row of results.csv (never raises for a failed equilibrium)."""
     row = compute_point(Point(dof, creep, values), names, base, track, speed_range, equations,
-                        contact)
+                        contact, profile)
     del row["dof"], row["creep"], row["contact"]  # one model per sample, in sample.json
     return {"design": str(index), **row}
 
@@ -152,7 +152,7 @@ def _run(args) -> int:
         base = params.given()
         items = [((str(i), *(repr(v) for v in vals)),
                   (i, vals, names, base, args.dof, args.creep, args.track, speed_range,
-                   args.equations, args.contact))
+                   args.equations, args.contact, params.profile))
                  for i, vals in enumerate(values)]
         record["executor"] = executor.describe()
         if record["executor"]["scheduler"] is None:  # a first run compiles on every core

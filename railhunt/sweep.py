@@ -269,7 +269,7 @@ def _run(given) -> int:
                   product(dofs, creeps, *[a.values for a in axes])]
         base = params.given()  # compute_point applies the track again
         items = [(p.key(), (p, names, base, args.track, speed_range, args.equations,
-                            args.contact))
+                            args.contact, params.profile))
                  for p in points]
         fn, batch = compute_point, None
         if args.method == "continuation":

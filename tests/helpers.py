@@ -96,8 +96,34 @@ def param_table() -> list[dict]:
     return first["params"]
 
 
-def random_params(rng: np.random.Generator, tangent: bool = False) -> np.ndarray:
-    """Every parameter within 0.5 to 1.5 of its default; speed 10 to 200 m/s."""
+def profile_table() -> np.ndarray:
+    """The profile contact's table of S1002 on 60E1 with the default parameters (the
+    part of ``p`` before the speed that ``--contact profile`` reads)."""
+    global _PROFILE_TABLE
+    if _PROFILE_TABLE is None:
+        from railhunt.wheelrail.vehicle import ProfileContact
+        _PROFILE_TABLE = Parameters(profile=ProfileContact()).contact_table().packed
+    return _PROFILE_TABLE
+
+
+_PROFILE_TABLE = None
+
+
+def for_contact(p: np.ndarray, contact: str) -> np.ndarray:
+    """``p`` with the S1002/60E1 table before the speed where ``contact`` is "profile"."""
+    if contact != "profile":
+        return p
+    return np.concatenate([p[:-1], profile_table(), p[-1:]])
+
+
+def random_params(rng: np.random.Generator, tangent: bool = False,
+                  contact: str = "tread") -> np.ndarray:
+    """Every parameter within 0.5 to 1.5 of its default; speed 10 to 200 m/s; with
+    ``contact="profile"`` the S1002/60E1 table before the speed (:func:`for_contact`)."""
+    return for_contact(_random_params(rng, tangent), contact)
+
+
+def _random_params(rng: np.random.Generator, tangent: bool) -> np.ndarray:
     p = []
     for entry in param_table():
         name, default = entry["name"], entry["default"]

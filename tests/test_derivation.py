@@ -31,9 +31,14 @@ pytestmark = pytest.mark.derivation
 #: (tests/test_kernels.py, tests/test_derivatives.py). Polach's law is checked on the
 #: 6-DOF model here (its properties do not depend on the model's size);
 #: tests/test_polach.py has its own tests and the 20-DOF check
+#: The profile law reads its contact functions from a run-time table, which the SymPy
+#: model does not have: tests/test_profile_contact.py checks it (finite differences, the
+#: conical table against tread, mirror symmetry); the tread and flange laws here check
+#: the general form of (36)-(37) all laws share in the generated modules.
 MODELS = [(d, c, e, contact) for e in EQUATIONS for d in DOFS for c in CREEPS
           for contact in CONTACTS
-          if (contact == "tread" or d == 6) and (c != "polach" or (d, e) == (6, "paper"))]
+          if contact != "profile"
+          and (contact == "tread" or d == 6) and (c != "polach" or (d, e) == (6, "paper"))]
 N_POINTS = 50
 
 

@@ -25,7 +25,13 @@ from itertools import permutations
 
 import numpy as np
 import pytest
-from helpers import default_params, jacobian_mismatch, random_params, random_state
+from helpers import (
+    default_params,
+    for_contact,
+    jacobian_mismatch,
+    random_params,
+    random_state,
+)
 
 from railhunt.model import forms, kernels
 
@@ -34,8 +40,12 @@ from railhunt.model import forms, kernels
 MODELS = [(d, c, e) for e in kernels.EQUATIONS for d in kernels.DOFS for c in kernels.CREEPS
           if c != "polach"] + [(6, "polach", "paper")]
 IDS = [kernels.module_name(d, c, e) for d, c, e in MODELS]
-#: every model with every contact law
-LAWS = [(d, c, e, contact) for d, c, e in MODELS for contact in kernels.CONTACTS]
+#: every model with every contact law; the profile law on the 6-DOF models and the
+#: 20-DOF nonlinear ones (where the wheelset roll of (28), and of the consistent set's
+#: energy, is the profile's phi_w(y)), with the S1002/60E1 table (helpers.for_contact)
+PROFILE_MODELS = [m for m in MODELS if m[0] == 6 or m[:2] == (20, "nonlinear")]
+LAWS = [(d, c, e, contact) for d, c, e in MODELS for contact in kernels.CONTACTS
+        if contact != "profile" or (d, c, e) in PROFILE_MODELS]
 LAW_IDS = [f"{kernels.module_name(d, c, e)}-{contact}" for d, c, e, contact in LAWS]
 #: the parameter derivatives: every model with tread contact, the other laws on the
 #: 6-DOF models (a law's terms are the same in each wheelset's equations whatever the
@@ -137,11 +147,19 @@ def param_steps(p: np.ndarray) -> np.ndarray:
     return H_PARAM * np.where(p != 0.0, np.abs(p), 1e-3)
 
 
-def fd_in_params(g, p: np.ndarray) -> np.ndarray:
-    """Central differences of the vector function ``g(p)`` in every parameter."""
-    steps = param_steps(p)
+def kernel_params(p: np.ndarray, n_params: int) -> list[int]:
+    """Where each kernel parameter is in ``p``: in order, but the speed last (after a
+    profile table, if there is one)."""
+    return list(range(n_params - 1)) + [len(p) - 1]
+
+
+def fd_in_params(g, p: np.ndarray, n_params: int | None = None) -> np.ndarray:
+    """Central differences of the vector function ``g(p)`` in every kernel parameter
+    (``n_params`` of them; default all of ``p``)."""
+    index = kernel_params(p, len(p) if n_params is None else n_params)
+    steps = param_steps(p[index])
     cols = []
-    for j, h in enumerate(steps):
+    for j, h in zip(index, steps):
         pp, pm = p.copy(), p.copy()
         pp[j] += h
         pm[j] -= h
@@ -152,26 +170,27 @@ def fd_in_params(g, p: np.ndarray) -> np.ndarray:
 def param_mismatch(D: np.ndarray, D_ref: np.ndarray, p: np.ndarray) -> float:
     """Row-relative error of the matrices scaled by the parameter steps (so that every
     column is a change per relative step, comparable across units)."""
-    s = param_steps(p) / H_PARAM
+    s = param_steps(p[kernel_params(p, D.shape[1])]) / H_PARAM
     return jacobian_mismatch(D * s, D_ref * s)
 
 
 def dfdp_error(k, x, p, dfdp=None) -> float:
     D = np.empty((k.n_states, len(k.param_names)))
     (dfdp or k.dfdp)(x, p, D)
-    return param_mismatch(D, fd_in_params(lambda q: f_of(k, x, q), p), p)
+    return param_mismatch(D, fd_in_params(lambda q: f_of(k, x, q), p, D.shape[1]), p)
 
 
 def djvdp_error(k, x, p, v, djvdp=None) -> float:
     D = np.empty((k.n_states, len(k.param_names)))
     (djvdp or k.djvdp)(x, p, v, D)
-    return param_mismatch(D, fd_in_params(lambda q: Jv_of(k, x, q, v), p), p)
+    return param_mismatch(D, fd_in_params(lambda q: Jv_of(k, x, q, v), p, D.shape[1]), p)
 
 
 @pytest.mark.parametrize("dof,creep,equations,contact", LAWS, ids=LAW_IDS)
 def test_B_matches_differences_of_the_jacobian(dof, creep, equations, contact):
     k = kernels.load(dof, creep, equations, contact)
     for n, (x, p, u, v, _) in enumerate(points(dof, creep, equations)):
+        p = for_contact(p, contact)
         err = mismatch(B_of(k, x, p, u, v), fd_B(k, x, p, u, v))
         assert err < RTOL, (n, err)
 
@@ -180,6 +199,7 @@ def test_B_matches_differences_of_the_jacobian(dof, creep, equations, contact):
 def test_C_matches_differences_of_B(dof, creep, equations, contact):
     k = kernels.load(dof, creep, equations, contact)
     for n, (x, p, u, v, w) in enumerate(points(dof, creep, equations)):
+        p = for_contact(p, contact)
         err = mismatch(C_of(k, x, p, u, v, w), fd_C(k, x, p, u, v, w))
         assert err < RTOL, (n, err)
 
@@ -188,7 +208,7 @@ def test_C_matches_differences_of_B(dof, creep, equations, contact):
 def test_dfdp_matches_differences_of_the_residual(dof, creep, equations, contact):
     k = kernels.load(dof, creep, equations, contact)
     for n, (x, p, *_) in enumerate(points(dof, creep, equations)):
-        err = dfdp_error(k, x, p)
+        err = dfdp_error(k, x, for_contact(p, contact))
         assert err < RTOL_PARAM, (n, err)
 
 
@@ -196,7 +216,7 @@ def test_dfdp_matches_differences_of_the_residual(dof, creep, equations, contact
 def test_djvdp_matches_differences_of_jv(dof, creep, equations, contact):
     k = kernels.load(dof, creep, equations, contact)
     for n, (x, p, _, v, _) in enumerate(points(dof, creep, equations)):
-        err = djvdp_error(k, x, p, v)
+        err = djvdp_error(k, x, for_contact(p, contact), v)
         assert err < RTOL_PARAM, (n, err)
 
 
@@ -204,6 +224,7 @@ def test_djvdp_matches_differences_of_jv(dof, creep, equations, contact):
 def test_forms_are_symmetric(dof, creep, equations, contact):
     k = kernels.load(dof, creep, equations, contact)
     for x, p, u, v, w in points(dof, creep, equations):
+        p = for_contact(p, contact)
         assert mismatch(B_of(k, x, p, v, u), B_of(k, x, p, u, v)) < 1e-12
         ref = C_of(k, x, p, u, v, w)
         for a, b, c in permutations((u, v, w)):
@@ -298,10 +319,14 @@ def test_creep_norms_are_the_kalker_force_norms(dof, creep, equations):
         np.testing.assert_allclose(beta, (norms[0::2] + norms[1::2]) / mu_W, rtol=1e-12)
 
 
-@pytest.mark.parametrize("dof,creep,equations,contact", LAWS, ids=LAW_IDS)
+@pytest.mark.parametrize("dof,creep,equations,contact",
+                         [m for m in LAWS if m[3] != "profile"],
+                         ids=[i for m, i in zip(LAWS, LAW_IDS) if m[3] != "profile"])
 def test_derivatives_finite_where_creep_forces_vanish(dof, creep, equations, contact):
     """Tangent track, f12 = 0, centred: every Kalker force is 0 and the norm is not
-    differentiable; every derivative kernel takes the zero subgradient, never NaN."""
+    differentiable; every derivative kernel takes the zero subgradient, never NaN.
+    (Not with the S1002 profiles: centred, each wheel rolls 0.055 mm above its tape
+    circle, so the longitudinal creep forces do not vanish.)"""
     k = kernels.load(dof, creep, equations, contact)
     p = default_params(60.0)
     for name in ("kappa", "phise", "f12"):

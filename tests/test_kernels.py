@@ -24,8 +24,10 @@ from railhunt.model.sourcehash import DERIVATION_DIR, GENERATED_DIR
 MODELS = [(d, c, e) for e in kernels.EQUATIONS for d in kernels.DOFS for c in kernels.CREEPS
           if c != "polach"] + [(6, "polach", "paper")]
 IDS = [kernels.module_name(d, c, e) for d, c, e in MODELS]
-#: every model with every contact law
-LAWS = [(d, c, e, contact) for d, c, e in MODELS for contact in kernels.CONTACTS]
+#: every model with every contact law; the profile law (with the S1002/60E1 table of
+#: helpers.for_contact) on the 6-DOF models and the 20-DOF nonlinear ones
+LAWS = [(d, c, e, contact) for d, c, e in MODELS for contact in kernels.CONTACTS
+        if contact != "profile" or d == 6 or (d, c) == (20, "nonlinear")]
 LAW_IDS = [f"{kernels.module_name(d, c, e)}-{contact}" for d, c, e, contact in LAWS]
 FD_TOL = 1e-6
 
@@ -51,7 +53,7 @@ def test_jacobian_matches_finite_differences(dof, creep, equations, contact):
     rng = np.random.default_rng(dof)
     for n in range(10):
         x = random_state(k.state_names, rng)
-        p = random_params(rng, tangent=(n % 3 == 0))
+        p = random_params(rng, tangent=(n % 3 == 0), contact=contact)
         _beyond_some_clearances(k, x, p, rng)
         assert fd_check(k, x, p) < FD_TOL
 
@@ -127,14 +129,16 @@ def test_mirror_symmetry(dof, creep, equations, contact):
     rng = np.random.default_rng(dof + 1)
     f, fm = np.empty(k.n_states), np.empty(k.n_states)
     for _ in range(20):
-        x, p = random_state(k.state_names, rng), random_params(rng)
+        x, p = random_state(k.state_names, rng), random_params(rng, contact=contact)
         _beyond_some_clearances(k, x, p, rng)
         pm = p.copy()
         for name in ("kappa", "phise"):
             pm[k.param_names.index(name)] *= -1.0
         k.residual(x, p, f)
         k.residual(sign * x, pm, fm)
-        np.testing.assert_allclose(fm, sign * f, rtol=1e-12, atol=1e-12)
+        # the profile table is mirror-symmetric to the geometry's tolerance, not exactly
+        tol = 1e-9 if contact == "profile" else 1e-12
+        np.testing.assert_allclose(fm, sign * f, rtol=tol, atol=tol)
 
 
 def test_manifest_matches_sources():
@@ -176,7 +180,7 @@ def test_unknown_model_is_a_value_error():
     with pytest.raises(ValueError, match="creep"):
         kernels.load(20, "cubic")
     with pytest.raises(ValueError, match="contact"):
-        kernels.load(20, "linear", contact="profile")
+        kernels.load(20, "linear", contact="wedge")
 
 
 def test_one_module_serves_every_contact_law():

@@ -67,7 +67,7 @@ from railhunt.linear.search import (
     onset_interval,
     traced_search,
 )
-from railhunt.model import kernels
+from railhunt.model import inputs, kernels
 from railhunt.model.params import KMH, Parameters
 
 #: 1/s: a watched margin (at a probe, or of the next eigenvalue at a crossing) this
@@ -127,7 +127,7 @@ def line(dof: int, creep: str, equations: str, points: list[Parameters], name: s
     ``continuation``). A point whose full search fails yields its exception."""
     ws = Workspace(kernels.load(dof, creep, equations, contact))
     state: _State | None = None
-    for params in points:
+    for params in map(lambda p: inputs.for_contact(p, contact), points):
         if state is not None:
             try:
                 result, state = _continue(ws, state, params, name, speed_range)

@@ -33,7 +33,7 @@ from railhunt.linear.modetrack import (
     Track,
     track_modes,
 )
-from railhunt.model import kernels, worksize
+from railhunt.model import inputs, kernels, worksize
 from railhunt.model.params import KMH, ParameterError, Parameters, to_float
 
 DEFAULT_STEP = 1.0
@@ -281,6 +281,7 @@ def modes_against_speed(dof: int = 20, creep: str = "nonlinear", params=None,
     step = check_step(step)
     if not isinstance(params, Parameters):
         params = Parameters(dict(params or {}), track)
+    params = inputs.for_contact(params, contact)
     lo, hi = speed_range
     k = kernels.load(dof, creep, equations, contact)
     worksize.check_speeds((lo, hi), step, worksize.modes_speed_bytes(k.dof),

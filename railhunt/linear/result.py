@@ -46,9 +46,16 @@ FLAG_TEXT_FLANGE = dict(FLAG_TEXT, flange="a wheelset is in flange contact (beyo
                                           "flange clearance; the flange force holds it)")
 
 
+#: with profile contact the flange is part of the profiles: beyond delta is modelled
+FLAG_TEXT_PROFILE = dict(FLAG_TEXT, flange="a wheelset is beyond the flange clearance delta "
+                                           "(with profile contact the flange is part of the "
+                                           "profiles: inside the model)")
+
+
 def flag_text(flag: str, contact: str = "tread") -> str:
     """What a validity flag means with the ``contact`` model."""
-    return (FLAG_TEXT_FLANGE if contact == "flange" else FLAG_TEXT)[flag]
+    return {"flange": FLAG_TEXT_FLANGE, "profile": FLAG_TEXT_PROFILE}.get(
+        contact, FLAG_TEXT)[flag]
 
 
 def kind_of(frequency_hz: float) -> str:

@@ -372,6 +372,7 @@ def traced_search(dof: int, creep: str, params: Parameters,
         NonFiniteError: (an EquilibriumError) if a kernel overflows at any speed.
     """
     lo, hi = speed_range
+    params = inputs.for_contact(params, contact)
     ws = Workspace(kernels.load(dof, creep, equations, contact))
     tr = _Tracer(ws, params)
     result = CriticalResult(dof, creep, params, (lo, hi), equations, contact=contact,
@@ -563,7 +564,7 @@ def iter_scan(dof: int = 20, creep: str = "nonlinear", params=None, track: str |
     """:func:`scan` one speed at a time (the arguments are checked before the first)."""
     dof, creep, equations = inputs.model(dof, creep, equations)
     contact = inputs.contact(contact)
-    params = inputs.parameters(params, track)
+    params = inputs.for_contact(inputs.parameters(params, track), contact)
     speeds = np.arange(10.0, 701.0, 10.0) if speeds is None else inputs.speeds(speeds)
     tr = _Tracer(Workspace(kernels.load(dof, creep, equations, contact)), params)
 

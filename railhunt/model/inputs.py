@@ -79,8 +79,18 @@ def model(dof_, creep, equations) -> tuple[int, str, str]:
 
 
 def contact(value) -> str:
-    """The contact model: "tread" (the paper's) or "flange"."""
+    """The contact model: "tread" (the paper's), "flange" or "profile"."""
     return choice("contact", value, kernels.CONTACTS)
+
+
+def for_contact(params: Parameters, contact_: str) -> Parameters:
+    """``params`` with the profile contact's default geometry (S1002 on 60E1,
+    :class:`railhunt.wheelrail.vehicle.ProfileContact`) where ``contact_`` is "profile"
+    and they have none: the kernels of that law read their table from ``p``."""
+    if contact_ == "profile" and params.profile is None:
+        from railhunt.wheelrail.vehicle import ProfileContact
+        return params.with_profile(ProfileContact())
+    return params
 
 
 def _speed(arg: str, value) -> float:

@@ -38,8 +38,12 @@ DOFS = (6, 14, 20, 21)
 CREEPS = ("linear", "nonlinear", "polach")
 EQUATIONS = ("paper", "consistent")
 #: "tread": the paper's tread contact; "flange": with the dead-band lateral flange force
-#: of each wheelset (docs/model.md, "Flange contact")
-CONTACTS = ("tread", "flange")
+#: of each wheelset (docs/model.md, "Flange contact"); "profile": the contact functions
+#: of real wheel and rail profiles, from a table in the parameter vector (docs/contact.md)
+CONTACTS = ("tread", "flange", "profile")
+#: the laws in which a wheelset beyond the flange clearance ``delta`` is inside the model
+#: (the dead-band force or the profile's flange holds it)
+FLANGE_INSIDE = ("flange", "profile")
 REGENERATE = "run `make generate`"
 
 
@@ -132,8 +136,10 @@ class Kernels:
     #: state indices of the diagonal blocks of the Jacobian's block-triangular form
     #: (its strongly connected components): the eigenvalues are those of the blocks
     blocks: tuple[np.ndarray, ...] = ()
-    #: "tread" or "flange": with "flange" a wheelset beyond the clearance is inside the
-    #: model (the flange force holds it), with "tread" it is outside it
+    #: "tread", "flange" or "profile": with "flange" or "profile" a wheelset beyond the
+    #: clearance is inside the model (the flange force or the profile's flange holds
+    #: it), with "tread" it is outside it; "profile" reads its contact functions from
+    #: the table that ``Parameters(profile=...)`` puts into ``p``
     contact: str = "tread"
 
     @property
@@ -158,7 +164,8 @@ def module_name(dof: int, creep: str, equations: str = "paper") -> str:
 def load(dof: int, creep: str, equations: str = "paper", contact: str = "tread") -> Kernels:
     """The kernels of the ``dof``-DOF model with ``creep`` creep, the ``equations``
     set ("paper": the printed suspension forces; "consistent": derived from energy) and
-    the ``contact`` model ("tread": the paper's; "flange": with the flange force).
+    the ``contact`` model ("tread": the paper's; "flange": with the flange force;
+    "profile": on wheel and rail profiles, with the table in ``p``).
 
     Raises:
         ValueError: unknown ``dof``, ``creep``, ``equations`` or ``contact``.

@@ -84,7 +84,7 @@ _SETUP_ROWS = (
 #: tread and flange contact (constant conicity lam, half gauge a, clearance delta) do
 #: not: a contact law on the profiles' geometry is named here, and the setup parameters
 #: then work in the vehicle commands as any parameter does.
-SETUP_CONTACTS: frozenset[str] = frozenset()
+SETUP_CONTACTS: frozenset[str] = frozenset({"profile"})
 
 #: parameters bounded above by 1 (Polach's reduction factors and friction ratio)
 _AT_MOST_ONE = ("kA", "kS", "mu_ratio")
@@ -327,6 +327,11 @@ class Parameters:
     ``friction`` names one of Polach's rails (:data:`FRICTION_PRESETS`), applied
     after the track and before the overrides; None: no preset.
 
+    ``profile`` (a :class:`railhunt.wheelrail.vehicle.ProfileContact`) is the geometry
+    of ``--contact profile``: with it, :meth:`vector` carries the contact functions'
+    table (computed from the profiles and these values: gauge, rail inclination,
+    flange-back spacing, ``r0``) before the speed. None: no table (the other laws).
+
     Example:
         >>> Parameters({"Kpx": 1.2e6}, track="tangent").values["R"]
         inf
@@ -337,6 +342,7 @@ class Parameters:
     overrides: dict = field(default_factory=dict)
     track: str = "curved"
     friction: str | None = None
+    profile: object = None
     values: dict = field(init=False)
 
     def __post_init__(self):
@@ -362,7 +368,33 @@ class Parameters:
 
     def with_(self, **changes) -> "Parameters":
         """A copy with some parameters changed."""
-        return Parameters({**self.overrides, **changes}, self.track, self.friction)
+        return Parameters({**self.overrides, **changes}, self.track, self.friction,
+                          self.profile)
+
+    def with_profile(self, profile) -> "Parameters":
+        """A copy with the profile contact's geometry ``profile`` (None: without)."""
+        return Parameters(dict(self.overrides), self.track, self.friction, profile)
+
+    def contact_table(self):
+        """The profile contact's table (:class:`railhunt.wheelrail.vehicle.VehicleTable`)
+        of these values, or None without ``profile``; computed once.
+
+        Raises:
+            ParameterError: the profiles or the setup cannot give one (a file, a fit, no
+                contact at some displacement), with the reason.
+        """
+        if self.profile is None:
+            return None
+        table = self.__dict__.get("_table")
+        if table is None:
+            from railhunt.wheelrail.profiles import ProfileError
+            from railhunt.wheelrail.vehicle import vehicle_table
+            try:
+                table = vehicle_table(self.profile, self.values)
+            except ProfileError as exc:
+                raise ParameterError(f"profile contact: {exc}") from None
+            object.__setattr__(self, "_table", table)
+        return table
 
     @property
     def kappa(self) -> float:
@@ -376,6 +408,12 @@ class Parameters:
             vals = dict(self.values, kappa=self.kappa, V=0.0)
             base = np.array([vals[n] for n in names], dtype=float)
             object.__setattr__(self, "_base", base)
+        table = self.contact_table()
+        if table is not None:  # the table sits before the speed (railhunt.model.contactfn)
+            base = self.__dict__.get("_with_table")
+            if base is None:
+                base = np.concatenate([self.__dict__["_base"][:-1], table.packed, [0.0]])
+                object.__setattr__(self, "_with_table", base)
         p = base.copy()
         p[-1] = V  # the kernels take the speed last
         return p
@@ -390,6 +428,8 @@ class Parameters:
         preset they started from (``"friction"``: "dry", "wet" or None)."""
         out: dict = {n: ("inf" if math.isinf(v) else v) for n, v in self.values.items()}
         out["friction"] = self.friction
+        if self.profile is not None:
+            out["profile"] = self.contact_table().describe()
         return out
 
     def given(self) -> dict[str, float]:

@@ -33,7 +33,7 @@ from railhunt.linear import branch as eqbranch
 from railhunt.linear.analysis import Workspace
 from railhunt.linear.hopf import DEGENERATE, SUBCRITICAL, SUPERCRITICAL, Crossing
 from railhunt.linear.result import CriticalResult
-from railhunt.model import kernels, worksize
+from railhunt.model import inputs, kernels, worksize
 from railhunt.model.params import KMH, Parameters
 from railhunt.nonlinear import continuation, cycles, timedomain
 from railhunt.nonlinear.collocation import DEGREE, INTERVALS, Mesh
@@ -414,6 +414,7 @@ def compute(dof: int, creep: str, params: Parameters, speed_range: tuple[float, 
     """The search and the diagram of one model (arguments taken as checked;
     ``progress``: called with a line of text as each stage starts)."""
     from railhunt.linear.search import traced_search
+    params = inputs.for_contact(params, contact)
     if mesh is not None:
         check_mesh(dof, mesh.N, mesh.m)  # before the search
     if progress is not None:

@@ -49,7 +49,7 @@ def _draw(ax, d: Diagram, labels: bool) -> None:
     y = np.array([e.y for e in d.equilibria]) * 1e3
     st = np.array([e.stable for e in d.equilibria])
     # with flange contact an equilibrium beyond the clearance is inside the model
-    inside = np.array([d.contact == "flange" or "flange" not in e.flags
+    inside = np.array([d.contact != "tread" or "flange" not in e.flags
                        for e in d.equilibria])
     if len(sp):
         # each step between neighbours drawn whole, so the line has no gap where the

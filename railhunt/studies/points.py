@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 from railhunt.linear.analysis import EquilibriumError
 from railhunt.linear.search import critical_speed
-from railhunt.model.params import ParameterError, Parameters
+from railhunt.model.params import SETUP, ParameterError, Parameters
 
 
 @dataclass(frozen=True)
@@ -37,6 +37,10 @@ def names_of(axes) -> tuple[str, ...]:
     return tuple(a.name for a in axes)
 
 
+#: the parameters the profile contact's table depends on (the setup and the radius)
+GEOMETRY_PARAMS = frozenset(SETUP) | {"r0"}
+
+
 def check_combinations(params: Parameters, names: tuple[str, ...], combos,
                        unit: str = "point") -> None:
     """Refuse a study whose points include a parameter set the model cannot take as a
@@ -46,9 +50,18 @@ def check_combinations(params: Parameters, names: tuple[str, ...], combos,
         ParameterError: naming the first such point.
     """
     base = params.given()
+    # the profile contact's geometry depends on the setup and r0 alone: each distinct
+    # setup of the points is computed once here, so a bad one is refused now
+    geometric = [i for i, n in enumerate(names) if n in GEOMETRY_PARAMS]
+    seen: set[tuple] = set()
     for n, values in enumerate(combos):
         try:
-            Parameters(dict(base, **dict(zip(names, values))), params.track)
+            point = Parameters(dict(base, **dict(zip(names, values))), params.track,
+                               profile=params.profile)
+            setup = tuple(values[i] for i in geometric)
+            if params.profile is not None and setup not in seen:
+                seen.add(setup)
+                point.contact_table()
         except ParameterError as exc:
             shown = ", ".join(f"{k} = {v:g}" for k, v in zip(names, values))
             raise ParameterError(f"{unit} {n} ({shown}): {exc}") from None
@@ -56,10 +69,11 @@ def check_combinations(params: Parameters, names: tuple[str, ...], combos,
 
 def compute_point(point: Point, names: tuple[str, ...], base: dict, track: str,
                   speed_range: tuple[float, float], equations: str = "paper",
-                  contact: str = "tread") -> dict:
+                  contact: str = "tread", profile=None) -> dict:
     """One grid point: a row of results.csv (never raises for a failed equilibrium or a
-    kernel overflow: the row says ``failed`` and why)."""
-    params = Parameters(dict(base, **dict(zip(names, point.values))), track)
+    kernel overflow: the row says ``failed`` and why); ``profile``: the profile
+    contact's geometry (:class:`railhunt.wheelrail.vehicle.ProfileContact`)."""
+    params = Parameters(dict(base, **dict(zip(names, point.values))), track, profile=profile)
     try:
         result = critical_speed(point.dof, point.creep, params, speed_range=speed_range,
                                 equations=equations, contact=contact)
@@ -70,12 +84,13 @@ def compute_point(point: Point, names: tuple[str, ...], base: dict, track: str,
 
 def compute_line(points: list[Point], names: tuple[str, ...], base: dict, track: str,
                  speed_range: tuple[float, float], equations: str = "paper",
-                 contact: str = "tread") -> list[dict]:
+                 contact: str = "tread", profile=None) -> list[dict]:
     """The rows of points along the first varied parameter (one model, the second
     varied value fixed), by continuation of the Hopf curves (:mod:`railhunt.linear.hopfcurve`)
     from a full search at the first."""
     from railhunt.linear import hopfcurve
-    params = [Parameters(dict(base, **dict(zip(names, p.values))), track) for p in points]
+    params = [Parameters(dict(base, **dict(zip(names, p.values))), track, profile=profile)
+              for p in points]
     results = hopfcurve.line(points[0].dof, points[0].creep, equations, params, names[0],
                              speed_range, contact)
     return [result_row(p, names, r, contact) for p, (r, _) in zip(points, results)]
