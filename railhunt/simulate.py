@@ -292,6 +292,13 @@ def summary(sim: timedomain.Simulation, doc: dict) -> str:
     top = max(lat, key=lat.get)
     lines.append(f"  largest |lateral displacement|: {top} {lat[top] * 1e3:.4g} mm (flange "
                  f"clearance {sim.delta * 1e3:.4g} mm)")
+    if sim.params.profile is not None and k.contact == "profile":
+        lines.append("  " + sim.params.contact_line())
+        reach = sim.params.profile.range_mm
+        if lat[top] * 1e3 > reach:
+            lines.append(f"  beyond the contact table's +-{reach:g} mm (the wheel climbs its "
+                         "flange there): outside the model, the functions continue along "
+                         "their tangents")
     first = doc["first_flange_contact"]
     outside = " (outside the tread-contact model)" if doc["model"]["contact"] == "tread" else ""
     n = doc["flange_contacts"]

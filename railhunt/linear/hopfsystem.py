@@ -197,7 +197,8 @@ def _hopf_matrix(residual, jacobian, bilinear, nl, z, p, cr, ci, J, G, speed_col
 @register_jitable
 def _param_columns(dfdp, djvdp, z, p, n, out):
     """The derivatives of the Hopf system in every kernel parameter into ``out``
-    (shape ``(3n + 2, len(p))``)."""
+    (shape ``(3n + 2, len(p))``: the kernel parameters' columns first, then zeros for a
+    profile table's entries)."""
     m = p.shape[0]
     x, qr, qi = z[:n].copy(), z[n:2 * n].copy(), z[2 * n:3 * n].copy()
     out[:, :] = 0.0
@@ -360,20 +361,21 @@ lyapunov = _entry(types.Tuple((types.float64, types.int64))(
     _lyapunov)
 
 
-def _speed_sensitivities(kern, nl, z, p, cr, ci):
-    """``dV/dp_j`` for every kernel parameter at the Hopf point ``z`` (``p`` at its
-    speed) by one solve of the transposed Hopf Jacobian with the generated speed
-    column (``railhunt.linear.hopf.speed_sensitivities``): ``(dV, status)``."""
+def _speed_sensitivities(kern, nl, z, p, cr, ci, m):
+    """``dV/dp_j`` for each of the ``m`` kernel parameters at the Hopf point ``z`` (``p``
+    at its speed; the speed is parameter ``m - 1``, the last element of ``p``, after a
+    profile table if there is one) by one solve of the transposed Hopf Jacobian with the
+    generated speed column (``railhunt.linear.hopf.speed_sensitivities``):
+    ``(dV, status)``."""
     residual, jacobian, bilinear = _residual(kern), _jacobian(kern), _bilinear(kern)
     dfdp, djvdp = _dfdp(kern), _djvdp(kern)
     N = z.shape[0]
     n = (N - 2) // 3
-    m = p.shape[0]
     J = np.empty((n, n))
     jacobian(z[:n].copy(), p, J)
     G = np.empty((N, N))
     _hopf_matrix(residual, jacobian, bilinear, nl, z, p, cr, ci, J, G, False)
-    cols = np.empty((N, m))
+    cols = np.empty((N, p.shape[0]))
     _param_columns(dfdp, djvdp, z, p, n, cols)
     for i in range(N):
         G[i, N - 1] = cols[i, m - 1]
@@ -395,7 +397,7 @@ def _speed_sensitivities(kern, nl, z, p, cr, ci):
 
 
 speed_sensitivities = _entry(types.Tuple((F8V, types.int64))(
-    I8V, I8V, F8V, F8V, F8V, F8V),
+    I8V, I8V, F8V, F8V, F8V, F8V, types.int64),
     _speed_sensitivities)
 
 

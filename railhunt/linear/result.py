@@ -232,6 +232,8 @@ class CriticalResult:
         eqs += "" if self.contact == "tread" else f", {self.contact} contact"
         lines = [f"{self.dof}-DOF, {self.creep} creep{eqs}, "
                  f"R = {self.params.values['R']:g} m, phise = {self.params.values['phise']:g} rad:"]
+        if self.contact == "profile" and self.params.profile is not None:
+            lines.append("  " + self.params.contact_line())
         if self.status == "outside-model":
             lines.append("  " + self.outside_model_text())
         if self.vcr_kmh is None:

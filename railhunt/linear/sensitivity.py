@@ -49,6 +49,8 @@ def sensitivities(point: HopfPoint, params: Parameters) -> list[Sensitivity]:
             continue  # the wheel-rail setup: not an input of the kernels
         if name in POLACH and point.forms.k.creep != "polach":
             continue  # an input of the kernels that this creep law does not use
+        if name == "lam" and point.forms.k.contact == "profile":
+            continue  # the profiles' contact functions replace the conicity
         value = params.values[name]
         if name == "R":
             d = 0.0 if math.isinf(value) else -by_kernel["kappa"] / value ** 2

@@ -418,6 +418,11 @@ class Parameters:
         p[-1] = V  # the kernels take the speed last
         return p
 
+    def contact_line(self) -> str:
+        """The profile contact's geometry in one line (:meth:`contact_table`), or ""."""
+        table = self.contact_table()
+        return "" if table is None else table.summary()
+
     def assumed(self) -> list[str]:
         """Names of the parameters at a default that the paper does not give."""
         return [n for n, info in table().items()

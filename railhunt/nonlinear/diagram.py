@@ -253,8 +253,8 @@ class Diagram:
             span = f"{rng[0]:.2f} to {rng[1]:.2f} km/h" if rng else "no points"
             stop = "" if br["stop_speed_kmh"] is None else f" at {br['stop_speed_kmh']:.2f} km/h"
             bad = br["unreliable_points"]
-            hint = ("; refine --intervals" if self.contact == "tread"
-                    else ", where a wheelset grazes the flange")
+            hint = (", where a wheelset grazes the flange" if self.contact == "flange"
+                    else "; refine --intervals")
             shaky = (f", {bad} undecided (multipliers too inaccurate to decide stability: "
                      f"|mu_trivial - 1| > {cycles.RELIABLE:g}{hint})" if bad else "")
             lines.append(f"  branch {i + 1} from {br['from_hopf_kmh']:.2f} km/h: {br['points']} "
@@ -325,13 +325,22 @@ def options(k: kernels.Kernels, params: Parameters, speed_range, omega: float,
     nc = k.n_coords
     scale = np.concatenate([np.full(nc, delta), np.full(nc, delta * omega)])
     flange = k.contact == "flange"
+    limit, reason = delta, (
+        f"a wheelset leaves the flange clearance (|y| > delta = {1e3 * delta:g} mm): tread "
+        "contact no longer holds there, so the branch stops (flange contact is needed to "
+        "follow it)")
+    if k.contact == "profile":  # the flange is in the profiles; the table has its range
+        from railhunt.wheelrail.vehicle import DEFAULT_RANGE_MM
+        reach = (params.profile.range_mm if params.profile is not None
+                 else DEFAULT_RANGE_MM) / 1e3
+        limit, reason = reach, (
+            f"a wheelset leaves the contact table (|y| > {1e3 * reach:g} mm), where its "
+            "wheel climbs the flange: outside the model, so the branch stops")
     return cycles.Options(
         (speed_range[0] * KMH, speed_range[1] * KMH), scale, speed_scale=10 * KMH,
         amplitude_index=k.state_names.index(LEADING), limit_indices=tuple(int(i) for i in ws.lateral),
-        limit=None if flange else delta,
-        limit_reason=f"a wheelset leaves the flange clearance (|y| > delta = {1e3 * delta:g} mm): "
-                     "tread contact no longer holds there, so the branch stops (flange "
-                     "contact is needed to follow it)",
+        limit=None if flange else limit,
+        limit_reason=reason,
         max_size=FLANGE_SIZE, mesh=mesh,
         corrector=cycles.SHOOTING if flange else cycles.COLLOCATION,
         surfaces=tuple(timedomain.flange_surfaces(ws, params.vector(0.0))) if flange else (),

@@ -141,6 +141,22 @@ class VehicleTable:
     geometry: geometry.ContactTable | None
     key: str
 
+    def summary(self) -> str:
+        """One line: the geometry, its smoothing and the equivalent conicity at 3 mm."""
+        c = self.contact
+        if self.geometry is None:
+            return (f"on the conical geometry (35) as a table, smoothing {c.smoothing_mm:g} mm")
+        s = self.geometry.setup
+        wheels = c.wheel_left if c.wheel_left == c.wheel_right else f"{c.wheel_left}|{c.wheel_right}"
+        rails = c.rail_left if c.rail_left == c.rail_right else f"{c.rail_left}|{c.rail_right}"
+        conicity = _conicity_3mm(self.geometry)
+        incl = track.inclination_text(s.inclination_left)
+        return (f"on {wheels}/{rails} at {incl}, gauge {s.gauge:g} mm, flange back "
+                f"{s.flange_back:g} mm, smoothing {c.smoothing_mm:g} mm"
+                + ("" if conicity is None else f" (tan gamma_e at 3 mm {conicity:.4f})")
+                + (f"; {len(self.geometry.jumps)} contact-point jumps within "
+                   f"+-{c.range_mm:g} mm" if self.geometry.jumps else ""))
+
     def describe(self) -> dict:
         out = dict(self.contact.describe())
         if self.geometry is not None:

@@ -1,0 +1,224 @@
+"""The vehicle on wheel and rail profiles (``--contact profile``): the table the kernels
+read, its limits, the conical table against the paper's tread law, mirror symmetry of
+an asymmetric wheelset, and the commands with the profile options.
+
+The kernels' derivatives with the S1002/60E1 table are checked against finite
+differences in tests/test_kernels.py and tests/test_derivatives.py (their ``profile``
+laws)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from helpers import random_params, random_state
+
+from railhunt import critical, simulate, sweep
+from railhunt.linear.search import critical_speed
+from railhunt.model import kernels
+from railhunt.model.contactfn import contact_function
+from railhunt.model.params import ParameterError, Parameters
+from railhunt.wheelrail import profiles
+from railhunt.wheelrail.vehicle import ProfileContact, ProfileContactError, vehicle_table
+
+BASE = len(kernels.load(6, "linear").param_names) - 1
+#: the conical table against the tread law: MODEL.md's exact trigonometric forms differ
+#: from the paper's small-angle ones at second order (about 0.003 km/h on the 20-DOF
+#: curved case); the issue asks 0.05 km/h
+CONICAL_TOL_KMH = 0.05
+
+
+def _p(table) -> np.ndarray:
+    p = Parameters().vector(50.0)
+    return np.concatenate([p[:-1], table.packed, p[-1:]])
+
+
+def test_the_table_reproduces_the_conical_functions_exactly():
+    """The conical table of (35): r_L - r0 = lam y, delta = lam, phi_w = lam y / a, and
+    their derivatives, at and between the breakpoints and beyond the range (tangents)."""
+    v = Parameters().values
+    lam, a = v["lam"], v["a"]
+    p = _p(vehicle_table(ProfileContact(conical=True), v))
+    for y in (-0.0123, -0.005, 0.0, 0.00037, 0.0099, 0.015):
+        want = [(lam * y, lam, 0.0), (-lam * y, -lam, 0.0), (lam, 0.0, 0.0), (lam, 0.0, 0.0),
+                (lam * y / a, lam / a, 0.0)]
+        for k, values in enumerate(want):
+            for n, w in enumerate(values):
+                # round-off grows as 1/h^n (h = 0.1 mm)
+                assert contact_function(p, BASE, k, n, y) == pytest.approx(w, abs=1e-9 * 1e3**n)
+
+
+def test_the_table_derivatives_are_those_of_its_values():
+    p = _p(vehicle_table(ProfileContact(), Parameters().values))
+    h = 1e-7
+    for y in (-0.00713, -0.00121, 0.000437, 0.00634, 0.01052):  # between breakpoints
+        for k in range(5):
+            for n in range(4):
+                fd = (contact_function(p, BASE, k, n, y + h)
+                      - contact_function(p, BASE, k, n, y - h)) / (2 * h)
+                exact = contact_function(p, BASE, k, n + 1, y)
+                assert fd == pytest.approx(exact, rel=1e-4, abs=1e-6 * max(1.0, abs(exact)))
+
+
+def test_the_table_follows_the_smoothed_geometry():
+    """Away from the contact-point jumps the spline is the geometry to within its
+    smoothing; at y = 0 the wheels' contact angles are S1002's tread slope on 1:40."""
+    t = vehicle_table(ProfileContact(), Parameters().values)
+    p = _p(t)
+    g = t.geometry
+    r0 = Parameters().values["r0"]
+    for y_mm in (-3.0, 2.0, 3.5):
+        i = int(np.argmin(np.abs(g.y - y_mm)))
+        assert contact_function(p, BASE, 0, 0, y_mm / 1e3) == pytest.approx(
+            g.r_left[i] / 1e3 - r0, abs=2e-5)
+    assert contact_function(p, BASE, 2, 0, 0.0) == pytest.approx(
+        contact_function(p, BASE, 3, 0, 0.0), abs=1e-12)
+    assert 0.0 < contact_function(p, BASE, 4, 1, 0.0) < 0.2  # the roll grows with y
+
+
+def test_a_kernel_without_its_table_gives_nan_not_garbage():
+    k = kernels.load(6, "nonlinear", contact="profile")
+    f = np.empty(k.n_states)
+    k.residual(np.zeros(k.n_states), Parameters().vector(40.0), f)
+    assert np.isnan(f).any()
+
+
+def _worn(tmp_path) -> str:
+    """An S1002 wheel worn hollow by up to 0.4 mm on its tread (a file)."""
+    s = profiles.s1002()
+    z = s.z - 0.4 * np.exp(-((s.y - 5.0) / 12.0) ** 2)
+    path = tmp_path / "worn.txt"
+    profiles.write_profile(path, profiles.Profile("worn", "wheel", s.y, z, "test"))
+    return str(path)
+
+
+@pytest.mark.parametrize("model", ["dof6_nonlinear"])
+def test_an_asymmetric_wheelset_mirrors(model, tmp_path):
+    """Wheels swapped left/right and the curve mirrored: the mirrored table, and the
+    mirrored state derivative."""
+    worn = _worn(tmp_path)
+    v = Parameters().values
+    t = vehicle_table(ProfileContact(wheel_left="S1002", wheel_right=worn), v)
+    m = vehicle_table(ProfileContact(wheel_left=worn, wheel_right="S1002"), v)
+    p, pm = _p(t), _p(m)
+    for y in np.linspace(-0.011, 0.011, 23):
+        for k, km, sign in ((0, 1, 1), (1, 0, 1), (2, 3, 1), (3, 2, 1), (4, 4, -1)):
+            assert contact_function(pm, BASE, km, 0, -y) == pytest.approx(
+                sign * contact_function(p, BASE, k, 0, y), abs=1e-9)
+    k = kernels.load(6, "nonlinear", contact="profile")
+    mirrored = ("y", "psi", "phi")
+    sign = np.array([-1.0 if n.split("_")[0] in mirrored else 1.0 for n in k.state_names])
+    rng = np.random.default_rng(5)
+    f, fm = np.empty(k.n_states), np.empty(k.n_states)
+    for _ in range(10):
+        x = random_state(k.state_names, rng)
+        q = random_params(rng)
+        pt = np.concatenate([q[:-1], t.packed, q[-1:]])
+        pmt = np.concatenate([q[:-1], m.packed, q[-1:]])
+        for name in ("kappa", "phise"):
+            pmt[k.param_names.index(name)] *= -1.0
+        k.residual(x, pt, f)
+        k.residual(sign * x, pmt, fm)
+        np.testing.assert_allclose(fm, sign * f, rtol=1e-8, atol=1e-8 * np.abs(f).max())
+
+
+@pytest.mark.parametrize("model,dof", [("dof6_nonlinear", 6), ("dof20_nonlinear", 20)])
+def test_the_conical_table_gives_the_tread_critical_speed(model, dof):
+    """The profile law on the table of (35) is the paper's tread model but for the exact
+    trigonometric forms of MODEL.md (second order): Vcr within 0.05 km/h."""
+    tread = critical_speed(dof, "nonlinear", Parameters())
+    cone = critical_speed(dof, "nonlinear", Parameters(profile=ProfileContact(conical=True)),
+                          contact="profile")
+    assert tread.vcr_kmh is not None and cone.vcr_kmh is not None
+    assert abs(cone.vcr_kmh - tread.vcr_kmh) < CONICAL_TOL_KMH
+    assert abs(cone.frequency_hz - tread.frequency_hz) < 1e-3
+
+
+@pytest.mark.parametrize("model", ["dof6_nonlinear"])
+def test_the_api_takes_s1002_on_60e1_by_default(model):
+    """contact="profile" without a geometry is S1002 on 60E1 at 1:40: a higher
+    equivalent conicity (0.18 at 3 mm) than the paper's lam = 0.05, a lower Vcr."""
+    tread = critical_speed(6, "nonlinear", Parameters())
+    prof = critical_speed(6, "nonlinear", Parameters(), contact="profile")
+    explicit = critical_speed(6, "nonlinear", Parameters(profile=ProfileContact()),
+                              contact="profile")
+    assert prof.vcr_kmh == explicit.vcr_kmh
+    assert prof.vcr_kmh < tread.vcr_kmh
+    assert prof.as_dict()["params"]["profile"]["wheel_left"] == "S1002"
+
+
+@pytest.mark.parametrize("spec, words", [
+    ({"smoothing_mm": -1.0}, "smoothing"), ({"smoothing_mm": 9.0}, "smoothing"),
+    ({"range_mm": 1.0}, "range"), ({"smoothing_mm": math.nan}, "smoothing"),
+])
+def test_a_bad_profile_contact_is_refused(spec, words):
+    with pytest.raises(ProfileContactError, match=words):
+        ProfileContact(**spec)
+
+
+def test_a_setup_that_does_not_fit_is_a_parameter_error():
+    params = Parameters({"flange_back": 1.420}, profile=ProfileContact())
+    with pytest.raises(ParameterError, match="profile contact: .*flange"):
+        params.vector(10.0)
+
+
+def _run(main, argv, capsys):
+    code = main(argv)
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err
+    return code, out, err
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--wheel", "no/such/wheel.txt"], "no/such/wheel.txt"),
+    (["--rail", "UIC54"], "UIC54"),
+    (["--smoothing", "-2"], "--smoothing"),
+    (["--smoothing", "x"], "--smoothing"),
+    (["--table-range", "100"], "--table-range"),
+    (["--set", "flange_back=1.43"], "flange"),
+])
+def test_bad_profile_options_exit_2_naming_them(argv, words, capsys, tmp_path):
+    code, _, err = _run(critical.main, ["--dof", "6", "--contact", "profile", *argv], capsys)
+    assert code == 2 and words in err and len(err.strip().splitlines()) == 1
+
+
+def test_profile_options_without_profile_contact_are_warned_about(capsys):
+    code, out, err = _run(critical.main, ["--dof", "6", "--creep", "linear", "--wheel",
+                                          "S1002", "--smoothing", "1", "--speed-range",
+                                          "10:200"], capsys)
+    assert code == 0 and "--wheel, --smoothing" in err and "--contact profile" in err
+
+
+@pytest.mark.parametrize("model", ["dof6_nonlinear"])
+def test_critical_on_profiles_reports_its_geometry(model, capsys):
+    code, out, _ = _run(critical.main, ["--dof", "6", "--contact", "profile", "--json"], capsys)
+    assert code == 0
+    doc = json.loads(out)
+    prof = doc["params"]["profile"]
+    assert prof["smoothing_mm"] == 0.5 and prof["geometry"] == "profiles"
+    assert 0.1 < prof["tan_gamma_e_3mm"] < 0.3 and prof["jumps"]
+    code, out, _ = _run(critical.main, ["--dof", "6", "--contact", "profile"], capsys)
+    assert "on S1002/60E1 at 1:40, gauge 1435 mm" in out and "smoothing 0.5 mm" in out
+
+
+@pytest.mark.parametrize("model", ["dof6_nonlinear"])
+def test_a_sweep_varies_the_gauge_of_the_profiles(model, tmp_path, capsys):
+    out = tmp_path / "s"
+    code, text, err = _run(sweep.main, ["--dof", "6", "--contact", "profile", "--vary",
+                                        "gauge=1.435,1.437", "--out", str(out)], capsys)
+    assert code == 0, err
+    rows = (out / "results.csv").read_text().splitlines()
+    assert len(rows) == 3
+    vcr = [float(r.split(",")[rows[0].split(",").index("vcr_kmh")]) for r in rows[1:]]
+    assert vcr[0] != vcr[1]  # the wider gauge changes the contact geometry
+
+
+@pytest.mark.parametrize("model", ["dof6_nonlinear"])
+def test_simulate_on_profiles_says_when_it_leaves_the_table(model, tmp_path, capsys):
+    code, out, _ = _run(simulate.main, ["--dof", "6", "--contact", "profile", "--speed", "250",
+                                        "--disturb", "y_w11=0.004", "--duration", "2",
+                                        "--out", str(tmp_path / "x")], capsys)
+    assert code == 0
+    assert "on S1002/60E1" in out and "beyond the contact table's +-12 mm" in out
