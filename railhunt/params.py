@@ -84,18 +84,22 @@ def markdown(entries: list[dict]) -> str:
              "## The vehicle and the track", "", *_table_lines(vehicle), "",
              "## The wheel-rail setup", "",
              "The track and wheelset dimensions that the contact geometry of real wheel and "
-             "rail profiles is computed from, by `python -m railhunt.contact` "
-             "([contact.md](contact.md)), with the nominal wheel radius `r0` above. They are "
+             "rail profiles is computed from, by `python -m railhunt.contact` and for the "
+             "vehicle's `--contact profile` ([contact.md](contact.md)), with the nominal "
+             "wheel radius `r0` above. They are "
              "railhunt's own parameters, not inputs of the kernels: lengths in metres (the "
              "contact command's `--gauge`, `--gauge-depth`, `--flange-back` and `--radius` "
              "give them in mm, `--inclination` as `1:N`), the inclination as a plain tangent. "
              "The gauge here is between the rails' gauge faces; the kernels' `a` is half the "
              "distance between the contact points of the paper's conical wheels.", "",
-             "The vehicle's contact laws (`--contact tread` and `flange`) are the paper's "
-             "idealised contact, which does not depend on them: in the vehicle commands "
-             "(`critical`, `scan`, `sweep`, `sample`, `sensitivity`, `modes`, `simulate`, "
-             "`bifurcation`) one set by `--set` or `--params` is warned about and leaves the "
-             "results as they are, and `--vary` or `--dist` of one is refused.", "",
+             "With `--contact profile` the vehicle commands (`critical`, `scan`, `sweep`, "
+             "`sample`, `sensitivity`, `modes`, `simulate`, `bifurcation`) compute the "
+             "contact functions from the profiles with these values, and `--vary` or "
+             "`--dist` of one varies the geometry like any suspension parameter (both rails "
+             "at `rail_incl`). The paper's idealised contact (`--contact tread` and "
+             "`flange`) does not depend on them: with it, one set by `--set` or `--params` "
+             "is warned about and leaves the results as they are, and `--vary` or `--dist` "
+             "of one is refused.", "",
              *_table_lines(setup)]
     return "\n".join(lines) + "\n"
 
