@@ -21,12 +21,16 @@ from railhunt.model import kernels
 from railhunt.model.contactfn import contact_function
 from railhunt.model.params import ParameterError, Parameters
 from railhunt.wheelrail import profiles
-from railhunt.wheelrail.vehicle import ProfileContact, ProfileContactError, vehicle_table
+from railhunt.wheelrail.vehicle import (
+    ProfileContact,
+    ProfileContactError,
+    vehicle_table,
+)
 
 BASE = len(kernels.load(6, "linear").param_names) - 1
-#: the conical table against the tread law: MODEL.md's exact trigonometric forms differ
+#: the conical table against the tread law: the exact trigonometric forms (docs/model.md) differ
 #: from the paper's small-angle ones at second order (about 0.003 km/h on the 20-DOF
-#: curved case); the issue asks 0.05 km/h
+#: curved case); 0.05 km/h is asked
 CONICAL_TOL_KMH = 0.05
 
 
@@ -127,7 +131,7 @@ def test_an_asymmetric_wheelset_mirrors(model, tmp_path):
 @pytest.mark.parametrize("model,dof", [("dof6_nonlinear", 6), ("dof20_nonlinear", 20)])
 def test_the_conical_table_gives_the_tread_critical_speed(model, dof):
     """The profile law on the table of (35) is the paper's tread model but for the exact
-    trigonometric forms of MODEL.md (second order): Vcr within 0.05 km/h."""
+    trigonometric forms of docs/model.md (second order): Vcr within 0.05 km/h."""
     tread = critical_speed(dof, "nonlinear", Parameters())
     cone = critical_speed(dof, "nonlinear", Parameters(profile=ProfileContact(conical=True)),
                           contact="profile")

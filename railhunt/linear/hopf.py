@@ -501,8 +501,7 @@ def speed_sensitivities(point: HopfPoint) -> np.ndarray:
     F = point.forms
     q = point.q
     k = F.k
-    dV, status = systems.run(hs.speed_sensitivities, k, _CONTINUATION, _nl(F), _pack(point.x, q, point.omega, F.V), F.p, *_c(q),
-                            len(k.param_names))
+    dV, status = systems.run(hs.speed_sensitivities, k, _CONTINUATION, _nl(F), _pack(point.x, q, point.omega, F.V), F.p, *_c(q), len(k.param_names))
     if status != systems.OK:
         raise sla.LinAlgError("the Hopf system is singular at the Hopf point")
     return dV

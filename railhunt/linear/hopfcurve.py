@@ -67,8 +67,9 @@ from railhunt.linear.search import (
     onset_interval,
     traced_search,
 )
-from railhunt.model import inputs, kernels
+from railhunt.model import kernels
 from railhunt.model.params import KMH, Parameters
+from railhunt.wheelrail import vehicle
 
 #: 1/s: a watched margin (at a probe, or of the next eigenvalue at a crossing) this
 #: close to zero sends the point to a full search
@@ -127,7 +128,7 @@ def line(dof: int, creep: str, equations: str, points: list[Parameters], name: s
     ``continuation``). A point whose full search fails yields its exception."""
     ws = Workspace(kernels.load(dof, creep, equations, contact))
     state: _State | None = None
-    for params in map(lambda p: inputs.for_contact(p, contact), points):
+    for params in map(lambda p: vehicle.for_contact(p, contact), points):
         if state is not None:
             try:
                 result, state = _continue(ws, state, params, name, speed_range)

@@ -33,8 +33,9 @@ from railhunt.linear.modetrack import (
     Track,
     track_modes,
 )
-from railhunt.model import inputs, kernels, worksize
+from railhunt.model import kernels, worksize
 from railhunt.model.params import KMH, ParameterError, Parameters, to_float
+from railhunt.wheelrail import vehicle
 
 DEFAULT_STEP = 1.0
 CROSSING_XTOL = 0.005  # km/h: each crossing is within this of the true one (to 0.01)
@@ -281,7 +282,7 @@ def modes_against_speed(dof: int = 20, creep: str = "nonlinear", params=None,
     step = check_step(step)
     if not isinstance(params, Parameters):
         params = Parameters(dict(params or {}), track)
-    params = inputs.for_contact(params, contact)
+    params = vehicle.for_contact(params, contact)
     lo, hi = speed_range
     k = kernels.load(dof, creep, equations, contact)
     worksize.check_speeds((lo, hi), step, worksize.modes_speed_bytes(k.dof),

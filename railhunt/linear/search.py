@@ -52,6 +52,7 @@ from railhunt.linear.result import CriticalResult, Interval  # noqa: F401 (part 
 from railhunt.model import inputs, kernels
 from railhunt.model.inputs import MIN_SPEED_KMH, SPEED_RANGE  # noqa: F401 (part of this API)
 from railhunt.model.params import KMH, Parameters
+from railhunt.wheelrail import vehicle
 
 XTOL = 0.005   # km/h: each crossing is within this of the true one (to 0.01)
 #: km/h: how finely the march narrows a crossing before Newton's method on the Hopf
@@ -372,7 +373,7 @@ def traced_search(dof: int, creep: str, params: Parameters,
         NonFiniteError: (an EquilibriumError) if a kernel overflows at any speed.
     """
     lo, hi = speed_range
-    params = inputs.for_contact(params, contact)
+    params = vehicle.for_contact(params, contact)
     ws = Workspace(kernels.load(dof, creep, equations, contact))
     tr = _Tracer(ws, params)
     result = CriticalResult(dof, creep, params, (lo, hi), equations, contact=contact,
@@ -564,7 +565,7 @@ def iter_scan(dof: int = 20, creep: str = "nonlinear", params=None, track: str |
     """:func:`scan` one speed at a time (the arguments are checked before the first)."""
     dof, creep, equations = inputs.model(dof, creep, equations)
     contact = inputs.contact(contact)
-    params = inputs.for_contact(inputs.parameters(params, track), contact)
+    params = vehicle.for_contact(inputs.parameters(params, track), contact)
     speeds = np.arange(10.0, 701.0, 10.0) if speeds is None else inputs.speeds(speeds)
     tr = _Tracer(Workspace(kernels.load(dof, creep, equations, contact)), params)
 

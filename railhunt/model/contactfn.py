@@ -1,7 +1,7 @@
 """The profile contact's table as the generated kernels read it.
 
-With ``--contact profile`` the contact functions of each wheelset (MODEL.md, "Profile
-contact": the rolling radii less ``r0``, the contact angles, the wheelset roll) are
+With ``--contact profile`` the contact functions of each wheelset (docs/contact.md, "The
+vehicle on the profiles": the rolling radii less ``r0``, the contact angles, the wheelset roll) are
 functions of its lateral displacement ``y``, computed from the profiles
 (:mod:`railhunt.wheelrail.vehicle`) and passed to the kernels inside the parameter
 vector: after every kernel parameter but the speed, which stays the last element. One

@@ -83,16 +83,6 @@ def contact(value) -> str:
     return choice("contact", value, kernels.CONTACTS)
 
 
-def for_contact(params: Parameters, contact_: str) -> Parameters:
-    """``params`` with the profile contact's default geometry (S1002 on 60E1,
-    :class:`railhunt.wheelrail.vehicle.ProfileContact`) where ``contact_`` is "profile"
-    and they have none: the kernels of that law read their table from ``p``."""
-    if contact_ == "profile" and params.profile is None:
-        from railhunt.wheelrail.vehicle import ProfileContact
-        return params.with_profile(ProfileContact())
-    return params
-
-
 def _speed(arg: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ParameterError(f"{arg} must be speeds in km/h (numbers), got {value!r}", arg=arg)

@@ -327,7 +327,9 @@ class Parameters:
     ``friction`` names one of Polach's rails (:data:`FRICTION_PRESETS`), applied
     after the track and before the overrides; None: no preset.
 
-    ``profile`` (a :class:`railhunt.wheelrail.vehicle.ProfileContact`) is the geometry
+    ``profile`` (a :class:`railhunt.wheelrail.vehicle.ProfileContact`: anything with a
+    ``table(values)`` method giving an object with ``packed``, ``summary()`` and
+    ``describe()``) is the geometry
     of ``--contact profile``: with it, :meth:`vector` carries the contact functions'
     table (computed from the profiles and these values: gauge, rail inclination,
     flange-back spacing, ``r0``) before the speed. None: no table (the other laws).
@@ -387,11 +389,9 @@ class Parameters:
             return None
         table = self.__dict__.get("_table")
         if table is None:
-            from railhunt.wheelrail.profiles import ProfileError
-            from railhunt.wheelrail.vehicle import vehicle_table
-            try:
-                table = vehicle_table(self.profile, self.values)
-            except ProfileError as exc:
+            try:  # the profiles' errors are ValueErrors (railhunt.wheelrail is above)
+                table = self.profile.table(self.values)
+            except ValueError as exc:
                 raise ParameterError(f"profile contact: {exc}") from None
             object.__setattr__(self, "_table", table)
         return table

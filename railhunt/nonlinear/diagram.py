@@ -33,10 +33,11 @@ from railhunt.linear import branch as eqbranch
 from railhunt.linear.analysis import Workspace
 from railhunt.linear.hopf import DEGENERATE, SUBCRITICAL, SUPERCRITICAL, Crossing
 from railhunt.linear.result import CriticalResult
-from railhunt.model import inputs, kernels, worksize
+from railhunt.model import kernels, worksize
 from railhunt.model.params import KMH, Parameters
 from railhunt.nonlinear import continuation, cycles, timedomain
 from railhunt.nonlinear.collocation import DEGREE, INTERVALS, Mesh
+from railhunt.wheelrail import vehicle
 
 #: the equilibrium branch's speed grid step (km/h); the march's equilibria and the Hopf
 #: points are added to it
@@ -330,9 +331,8 @@ def options(k: kernels.Kernels, params: Parameters, speed_range, omega: float,
         "contact no longer holds there, so the branch stops (flange contact is needed to "
         "follow it)")
     if k.contact == "profile":  # the flange is in the profiles; the table has its range
-        from railhunt.wheelrail.vehicle import DEFAULT_RANGE_MM
         reach = (params.profile.range_mm if params.profile is not None
-                 else DEFAULT_RANGE_MM) / 1e3
+                 else vehicle.DEFAULT_RANGE_MM) / 1e3
         limit, reason = reach, (
             f"a wheelset leaves the contact table (|y| > {1e3 * reach:g} mm), where its "
             "wheel climbs the flange: outside the model, so the branch stops")
@@ -423,7 +423,7 @@ def compute(dof: int, creep: str, params: Parameters, speed_range: tuple[float, 
     """The search and the diagram of one model (arguments taken as checked;
     ``progress``: called with a line of text as each stage starts)."""
     from railhunt.linear.search import traced_search
-    params = inputs.for_contact(params, contact)
+    params = vehicle.for_contact(params, contact)
     if mesh is not None:
         check_mesh(dof, mesh.N, mesh.m)  # before the search
     if progress is not None:

@@ -19,11 +19,12 @@ import numpy as np
 
 from railhunt.linear import branch
 from railhunt.linear.analysis import Equilibrium, EquilibriumError, Workspace
-from railhunt.model import inputs, worksize
+from railhunt.model import worksize
 from railhunt.model.inputs import MAX_SPEED_KMH, MIN_SPEED_KMH, SPEED_RANGE, speed_bound
 from railhunt.model.kernels import Kernels
 from railhunt.model.params import KMH, ParameterError, Parameters
 from railhunt.nonlinear import integrate
+from railhunt.wheelrail import vehicle
 
 #: a wheelset beyond this many flange clearances ends a run as blown up
 BLOWUP_CLEARANCES = 10.0
@@ -240,7 +241,7 @@ def simulate(k: Kernels, params: Parameters, speed_kmh: float, duration: float,
         raise ParameterError(f"--rtol must lie between 0 and 1, got {rtol:g}")
     check_rows(k.dof, duration, dt)
     dx = disturbance_vector(k, disturb)
-    params = inputs.for_contact(params, k.contact)
+    params = vehicle.for_contact(params, k.contact)
     ws = Workspace(k)
     p = params.vector(speed_kmh * KMH)
     if start is None and x0 is None:

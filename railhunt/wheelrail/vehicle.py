@@ -1,6 +1,6 @@
 """The vehicle on the profiles: the contact geometry as the kernels take it.
 
-``--contact profile`` runs the vehicle model with the contact functions of MODEL.md
+``--contact profile`` runs the vehicle model with the contact functions of docs/model.md
 ("Profile contact") in place of the paper's conical geometry (35): for each wheelset,
 as functions of its lateral displacement ``y``, the rolling radii ``r_L``, ``r_R``, the
 contact angles ``delta_L``, ``delta_R`` and the roll ``phi_w``. They come from the rigid
@@ -106,6 +106,10 @@ class ProfileContact:
             gauge=mm["gauge"], gauge_depth=mm["gauge_depth"], flange_back=mm["flange_back"],
             inclination_left=values["rail_incl"], inclination_right=values["rail_incl"],
             radius_left=radius, radius_right=radius)
+
+    def table(self, values: dict) -> "VehicleTable":
+        """The table of this geometry with the parameters ``values`` (:func:`vehicle_table`)."""
+        return vehicle_table(self, values)
 
     def describe(self) -> dict:
         """JSON-safe: what every result with this contact records."""
@@ -240,3 +244,12 @@ def vehicle_table(contact: ProfileContact, values: dict) -> VehicleTable:
         _CACHE.pop(next(iter(_CACHE)))
     _CACHE[key] = table
     return table
+
+
+def for_contact(params, contact: str):
+    """``params`` (a :class:`railhunt.model.params.Parameters`) with the default geometry,
+    S1002 on 60E1 (:class:`ProfileContact`), where ``contact`` is "profile" and they have
+    none: the kernels of that law read their table from ``p``."""
+    if contact == "profile" and params.profile is None:
+        return params.with_profile(ProfileContact())
+    return params
