@@ -2,11 +2,12 @@
 
 Everything written is deterministic: no timestamps, no absolute paths, versions only
 in the manifest. ``make generate`` twice gives no diff. The 24 modules (every size,
-creep model and equation set, each with every contact law chosen at run time) are
-derived and lowered independently, in parallel processes where there are several CPUs
-(the largest first, so the last to finish is a small one); each
-hands back a plain-data :class:`~derivation.lowering.LoweredModule`, and this process
-renders and writes them in a fixed order.
+creep model and equation set, each with every contact law: the laws of (35) chosen at
+run time in one set of kernels, the profile law in its own) are derived and lowered
+independently, two parts each, in parallel processes where there are several CPUs (the
+largest first, so the last to finish is a small one); each part hands back a plain-data
+:class:`~derivation.lowering.LoweredModule`, and this process renders and writes them
+in a fixed order.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import jinja2
 
 from derivation import latex
 from derivation.lowering import LoweredModule, lower
-from derivation.model import CONTACTS, CREEPS, DOFS, EQUATIONS, build_model
+from derivation.model import CONE_CONTACTS, CREEPS, DOFS, EQUATIONS, build_model
 from derivation.params import CURVE_RADIUS, KERNEL_PARAMS
 from railhunt.model.sourcehash import DERIVATION_DIR, GENERATED_DIR, file_hash, source_hash
 
@@ -80,19 +81,23 @@ def kernel_table(m: LoweredModule) -> list[dict]:
 
 
 def entry_points(m: LoweredModule) -> list[dict]:
-    """The kernels each contact law exposes: ``<kernel>_<contact>(args)`` calling the
+    """The kernels each law of (35) exposes: ``<kernel>_<contact>(args)`` calling the
     kernel's compiled function with the law's index."""
     return [{"name": f"{k['name']}_{contact}", "kernel": k["name"], "args": k["args"],
-             "contact": contact, "law": CONTACTS.index(contact),
-             "call": k["core_args"].replace("law", str(CONTACTS.index(contact)), 1)}
+             "contact": contact, "law": CONE_CONTACTS.index(contact),
+             "call": k["core_args"].replace("law", str(CONE_CONTACTS.index(contact)), 1)}
             for contact in m.contacts for k in kernel_table(m)]
 
 
-def render_module(env: jinja2.Environment, m: LoweredModule, digest: str) -> str:
+def render_module(env: jinja2.Environment, m: LoweredModule, pm: LoweredModule,
+                  digest: str) -> str:
+    """The module of a model: ``m`` the laws of (35), ``pm`` the profile law's kernels."""
     return env.get_template("kernels.py.j2").render(
-        header=header(), notice=NOTICE, m=m, n_states=len(m.state_names),
+        header=header(), notice=NOTICE, m=m, pm=pm, n_states=len(m.state_names),
         kernels=kernel_table(m), entries=entry_points(m), source_hash=digest,
-        pattern_lines=_pattern_lines(m), laws=[(c, CONTACTS.index(c)) for c in m.contacts])
+        profile_kernels=kernel_table(pm), contacts=m.contacts + pm.contacts,
+        pattern_lines=_pattern_lines(m), profile_pattern_lines=_pattern_lines(pm),
+        laws=[(c, CONE_CONTACTS.index(c)) for c in m.contacts])
 
 
 def _pattern_lines(m: LoweredModule, per_line: int = 8) -> list[str]:
@@ -113,9 +118,9 @@ def _write(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def _lower_one(spec: tuple[str, int, str]) -> LoweredModule:
-    equations, dof, creep = spec
-    return lower(build_model(dof, creep, equations, contact=None))
+def _lower_one(spec: tuple[str, int, str, str | None]) -> LoweredModule:
+    equations, dof, creep, contact = spec
+    return lower(build_model(dof, creep, equations, contact=contact))
 
 
 def _lower_all(specs: list[tuple[str, int, str]]):
@@ -147,18 +152,23 @@ def generate(out_dir: Path = GENERATED_DIR, log=print) -> list[Path]:
     params = parameter_table()
     modules, written = {}, []
     specs = list(product(EQUATIONS, DOFS, CREEPS))
-    for (equations, dof, creep), lowered in zip(specs, _lower_all(specs)):
+    # each model in two parts: the laws of (35) (contact None) and the profile law
+    parts = _lower_all([(*spec, contact) for spec in specs for contact in (None, "profile")])
+    # (zip takes the two parts of each model from the one iterator, in order)
+    for (equations, dof, creep), lowered, profile in zip(specs, parts, parts):
         path = out_dir / f"{lowered.name}.py"
-        _write(path, render_module(env, lowered, digest))
+        _write(path, render_module(env, lowered, profile, digest))
         written.append(path)
         modules[lowered.name] = {
             "file": path.name, "sha256": file_hash(path), "dof": dof, "creep": creep,
-            "equations": equations, "contacts": list(lowered.contacts),
+            "equations": equations, "contacts": list(lowered.contacts + profile.contacts),
             "states": list(lowered.state_names), "params": params,
             "creep_outputs": list(lowered.creep_names),
             "creep_norms": list(lowered.norm_names),
             "operations": {k["name"]: k["src"].n_ops for k in kernel_table(lowered)},
+            "operations_profile": {k["name"]: k["src"].n_ops for k in kernel_table(profile)},
             "jacobian_nonzeros": lowered.n_jacobian_nonzeros,
+            "jacobian_nonzeros_profile": profile.n_jacobian_nonzeros,
         }
         log(f"  {path.name}: " + ", ".join(
             f"{name} {ops}" for name, ops in modules[lowered.name]["operations"].items())

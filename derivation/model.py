@@ -34,16 +34,17 @@ EQUATIONS = ("paper", "consistent")
 #: force of each wheelset (MODEL.md, "Beyond the paper: flange contact"); "profile": the
 #: contact functions of real wheel and rail profiles in place of (35), from a table at
 #: run time (MODEL.md, "Beyond the paper: profile contact"). A generated module carries
-#: every contact law; its kernels take the law's index in this tuple (``LAW``) as an
-#: argument, and a thin entry point per law binds it.
+#: every contact law: the laws of (35) in one set of kernels that take the law's index in
+#: :data:`CONE_CONTACTS` (``LAW``) as an argument, with a thin entry point per law; the
+#: profile law in kernels of its own (a model that does not use it compiles none of it).
 CONTACTS = ("tread", "flange", "profile")
-#: the contact law of a generated kernel: ``CONTACTS.index(contact)`` (an argument of the
+#: the laws on the paper's conical geometry (35), chosen at run time by ``LAW``
+CONE_CONTACTS = ("tread", "flange")
+#: the contact law of a generated kernel: ``CONE_CONTACTS.index(contact)`` (an argument of the
 #: kernel, not a parameter: it selects terms, nothing is differentiated with respect to it)
 LAW = sp.Symbol("law", integer=True)
 #: 1 where the law has the dead-band flange force, 0 where it has not
 FLANGE_SWITCH = sp.Symbol("c_fl", real=True)
-#: 1 where the law takes the contact functions from the profile table, 0 where (35) holds
-PROFILE_SWITCH = sp.Symbol("c_pr", real=True)
 
 _REMOVED_14 = {"z_t1", "phi_t1", "z_t2", "phi_t2", "z_c", "phi_c"}
 
@@ -156,10 +157,10 @@ def general_wheelset_motions(i: int, j: int, creep: str) -> list[Motion]:
     wheel's Kalker forces, the lateral force and yaw moment of the normal forces
     (``G_lat_ij``, ``G_yaw_ij``) and the gyroscopic moment ``-I_wy (V/r0) phidot_w``.
 
-    With the contact functions of (35) this is the paper's pair exactly (the creep terms
-    reduce to the alpha-terms of (36)-(37), the normal forces to ``-load (lam/a) y`` and
-    ``load a lam psi``); the generated modules use it for every contact law, with
-    ``G_lat``, ``G_yaw`` and the geometry chosen by the law (:func:`_geometry`).
+    With the contact functions of (35) and their small-angle forms this is the paper's
+    pair exactly (the creep terms reduce to the alpha-terms of (36)-(37), the normal
+    forces to ``-load (lam/a) y`` and ``load a lam psi``); the profile law uses it with
+    ``G_lat``, ``G_yaw`` and the geometry of :func:`_geometry`.
     """
     V, kappa, phise, g, mw = P["V"], P["kappa"], P["phise"], P["g"], P["mw"]
     ij = f"{i}{j}"
@@ -200,8 +201,10 @@ def motions(creep: str, equations: str = "paper",
     With ``equations="consistent"`` each printed suspension force or moment is replaced
     by the generalised force of :mod:`derivation.consistent` on the same coordinate.
     With ``contact="flange"`` the flange force ``F_fl_ij`` of each wheelset is added to
-    its lateral equation, (36) or (38), and nowhere else; with ``contact=None`` (every
-    law, chosen at run time) it is added times :data:`FLANGE_SWITCH`.
+    its lateral equation, (36) or (38), and nowhere else; with ``contact=None`` (the laws
+    of (35), chosen at run time) it is added times :data:`FLANGE_SWITCH`. With
+    ``contact="profile"`` the wheelset equations take the profile's geometry
+    (:func:`general_wheelset_motions`, and the roll of (28) or of the energy).
     """
     _check_creep(creep)
     if equations not in EQUATIONS:
@@ -209,7 +212,7 @@ def motions(creep: str, equations: str = "paper",
     if contact is not None:
         _check_contact(contact)
     out: dict[str, Motion] = {}
-    general = contact in (None, "profile")
+    general = contact == "profile"
     for i in TRUCKS:
         for j in WHEELSETS:
             if general:
@@ -240,8 +243,7 @@ def motions(creep: str, equations: str = "paper",
         # with the profile's roll phi_w(y) it is the roll itself
         for i in TRUCKS:
             m = out[f"phi_t{i}"]
-            out[m.coord] = Motion(m.coord, m.eq, m.lhs, m.rhs + _roll_correction(i, contact),
-                                  m.note)
+            out[m.coord] = Motion(m.coord, m.eq, m.lhs, m.rhs + _roll_correction(i), m.note)
     return {c: out[c] for c in COORDINATES_21}
 
 
@@ -269,8 +271,9 @@ class ModelDescription:
 
     Attributes:
         name: module name, e.g. ``dof20_nonlinear`` or ``dof20_nonlinear_consistent``.
-        dof, creep, equations, contact: which model; ``contact`` None for every contact
-            law, chosen at run time by :data:`LAW` (the generated modules' form).
+        dof, creep, equations, contact: which model; ``contact`` None for the laws of
+            (35), chosen at run time by :data:`LAW` (the generated modules' form, beside
+            the ``profile`` model, lowered on its own into the same module).
         states: state symbols ``x = [q; qdot]``.
         params: kernel parameter symbols, in kernel order.
         intermediates: ordered intermediate definitions.
@@ -305,7 +308,7 @@ class ModelDescription:
     @property
     def contacts(self) -> tuple[str, ...]:
         """The contact laws the model carries, in the order of their :data:`LAW` index."""
-        return CONTACTS if self.contact is None else (self.contact,)
+        return CONE_CONTACTS if self.contact is None else (self.contact,)
 
     @property
     def inputs(self) -> tuple[sp.Symbol, ...]:
@@ -325,17 +328,17 @@ class ModelDescription:
         return out
 
 
-def _roll_correction(i: int, contact: str | None) -> sp.Expr:
+def _roll_correction(i: int) -> sp.Expr:
     """What (28) lacks on truck i where the roll is the profile's: ``2 b1^2 (Kpz (phi_w -
-    lam y / a) + Cpz (phidot_w - lam ydot / a))`` summed over its wheelsets, times the
-    profile switch (0 for the laws of (35), where it vanishes identically)."""
+    lam y / a) + Cpz (phidot_w - lam ydot / a))`` summed over its wheelsets (0 for the
+    roll of (35))."""
     lam, a, b1 = P["lam"], P["a"], P["b1"]
     total = sp.Integer(0)
     for j in WHEELSETS:
         ij = f"{i}{j}"
         total += 2 * b1**2 * (P["Kpz"] * (sym(f"phi_w{ij}") - lam * q(f"y_w{ij}") / a)
                               + P["Cpz"] * (sym(f"phidot_w{ij}") - lam * qd(f"y_w{ij}") / a))
-    return (PROFILE_SWITCH if contact is None else sp.Integer(1)) * total
+    return total
 
 
 def _check_contact(contact: str) -> None:
@@ -355,10 +358,10 @@ def wheelsets_of(dof: int) -> list[tuple[int, int]]:
 
 def _geometry_of(ij: str, contact: str | None):
     """The substitution that makes a Kalker force or creepage of wheelset ij take its
-    geometry from :func:`_geometry` (the laws chosen at run time, or the profile's):
-    ``r_k -> r0 + dr_k``, ``delta_k -> sdelta_k`` (the spin's sin(delta)), the roll rate
-    kept as its intermediate; None for the laws of (35) alone (fully resolved)."""
-    if contact in ("tread", "flange"):
+    geometry from the profile's (:func:`_geometry`): ``r_k -> r0 + dr_k``,
+    ``delta_k -> sdelta_k`` (the spin's sin(delta)), the roll rate kept as its
+    intermediate; None for the laws of (35) (fully resolved)."""
+    if contact != "profile":
         return None
     r0 = P["r0"]
     return {sym(f"r_L{ij}"): r0 + sp.Symbol(f"dr_L{ij}", real=True),
@@ -378,44 +381,38 @@ def _resolved(key: str, ij: str, contact: str | None) -> sp.Expr:
         frozenset([f"phidot_w{ij}"])))
 
 
-def _geometry(i: int, j: int, contact: str | None) -> list[Intermediate]:
-    """The contact geometry of wheelset ij where it is chosen at run time (``contact``
-    None) or is the profile's: the table's functions (:func:`_table_intermediates`) and,
-    from them or from (35) by the law (``cone = 1 - c_pr``),
+def _geometry(i: int, j: int) -> list[Intermediate]:
+    """The profile contact's geometry of wheelset ij: the table's functions
+    (:func:`_table_intermediates`) and from them
 
-    - ``dr_k = r_k - r0``, ``sdelta_k = sin(delta_k)`` (the spin term; ``lam`` for (35),
-      the paper's small-angle form), ``phi_w``, ``phip_w = dphi_w/dy``,
-      ``phidot_w = phip_w ydot``;
+    - ``dr_k = r_k - r0``, ``sdelta_k = sin(delta_k)`` (the spin term), ``phi_w``,
+      ``phip_w = dphi_w/dy``, ``phidot_w = phip_w ydot``;
     - ``tan_L = tan(delta_L + phi_w)``, ``tan_R = tan(delta_R - phi_w)`` and the normal
       forces' lateral force ``G_lat = -N_z (tan_L - tan_R)`` and yaw moment
-      ``G_yaw = N_z a psi (tan_L + tan_R)`` (MODEL.md); for (35) the paper's
-      ``-2 N_z phi_w`` and ``2 N_z a lam psi``.
+      ``G_yaw = N_z a psi (tan_L + tan_R)`` (MODEL.md).
     """
     ij = f"{i}{j}"
-    lam, a = P["lam"], P["a"]
-    y, yd, psi = q(f"y_w{ij}"), qd(f"y_w{ij}"), q(f"psi_w{ij}")
-    sw = PROFILE_SWITCH if contact is None else sp.Integer(1)
-    cone = 1 - sw
+    a = P["a"]
+    yd, psi = qd(f"y_w{ij}"), q(f"psi_w{ij}")
     T = {fn: [table_symbol(fn, n, ij) for n in range(F.PROFILE_ORDER + 1)]
          for fn in F.PROFILE_FUNCTIONS}
     R = lambda name: sp.Symbol(f"{name}{ij}", real=True)  # noqa: E731
     nz = resolve(F.NORMAL_LOAD / 2)
     phw, phip, phid = sym(f"phi_w{ij}"), sym(f"phip_w{ij}"), sym(f"phidot_w{ij}")
     tl, tr = R("tan_L"), R("tan_R")
-    items = _table_intermediates(i, j, contact)
+    items = _table_intermediates(i, j)
     items += [
-        Intermediate(R("dr_L"), cone * lam * y + T["r_L"][0], F.PROFILE_EQ),
-        Intermediate(R("dr_R"), -cone * lam * y + T["r_R"][0], F.PROFILE_EQ),
-        Intermediate(R("sdelta_L"), cone * lam + sp.sin(T["delta_L"][0]), F.PROFILE_EQ),
-        Intermediate(R("sdelta_R"), cone * lam + sp.sin(T["delta_R"][0]), F.PROFILE_EQ),
-        Intermediate(phw, cone * lam * y / a + T["phi_w"][0], F.PROFILE_EQ),
-        Intermediate(phip, cone * lam / a + T["phi_w"][1], F.PROFILE_EQ),
+        Intermediate(R("dr_L"), T["r_L"][0], F.PROFILE_EQ),
+        Intermediate(R("dr_R"), T["r_R"][0], F.PROFILE_EQ),
+        Intermediate(R("sdelta_L"), sp.sin(T["delta_L"][0]), F.PROFILE_EQ),
+        Intermediate(R("sdelta_R"), sp.sin(T["delta_R"][0]), F.PROFILE_EQ),
+        Intermediate(phw, T["phi_w"][0], F.PROFILE_EQ),
+        Intermediate(phip, T["phi_w"][1], F.PROFILE_EQ),
         Intermediate(phid, phip * yd, F.PROFILE_EQ),
         Intermediate(tl, sp.tan(T["delta_L"][0] + phw), F.PROFILE_EQ),
         Intermediate(tr, sp.tan(T["delta_R"][0] - phw), F.PROFILE_EQ),
-        Intermediate(R("G_lat"), cone * (-2 * nz * phw) - sw * nz * (tl - tr), F.PROFILE_EQ),
-        Intermediate(R("G_yaw"), cone * 2 * nz * a * lam * psi + sw * nz * a * psi * (tl + tr),
-                     F.PROFILE_EQ),
+        Intermediate(R("G_lat"), -nz * (tl - tr), F.PROFILE_EQ),
+        Intermediate(R("G_yaw"), nz * a * psi * (tl + tr), F.PROFILE_EQ),
     ]
     return items
 
@@ -426,25 +423,21 @@ def table_symbol(fn: str, n: int, ij: str) -> sp.Symbol:
     return sp.Symbol(f"T_{fn}{n}_{ij}", real=True)
 
 
-def _table_intermediates(i: int, j: int, contact: str | None) -> list[Intermediate]:
+def _table_intermediates(i: int, j: int) -> list[Intermediate]:
     """The contact functions of wheelset ij and their derivatives in y up to
     :data:`~derivation.forces.PROFILE_ORDER`, each read from the table
     (:class:`~derivation.forces.ContactFunction`) with the rule ``d T_n / dy = T_(n+1)``
     (the next one beyond is named ``..._not_formed`` and defined nowhere: a kernel that
-    needed it would fail to compile, naming it). Where the law is chosen at run time each
-    is 0 unless the law is the profile's, and the table is not read."""
+    needed it would fail to compile, naming it)."""
     ij = f"{i}{j}"
     y = q(f"y_w{ij}")
-    profile = CONTACTS.index("profile")
     items = []
     for k, fn in enumerate(F.PROFILE_FUNCTIONS):
         names = [table_symbol(fn, n, ij) for n in range(F.PROFILE_ORDER + 1)]
         names.append(sp.Symbol(f"T_{fn}{F.PROFILE_ORDER + 1}_{ij}_not_formed", real=True))
         for n in range(F.PROFILE_ORDER + 1):
             value = F.ContactFunction(sp.Integer(k), sp.Integer(n), y)
-            expr = value if contact == "profile" else sp.Piecewise(
-                (value, sp.Eq(LAW, profile)), (sp.Integer(0), True))
-            items.append(Intermediate(names[n], expr, F.PROFILE_EQ,
+            items.append(Intermediate(names[n], value, F.PROFILE_EQ,
                                       partials=((y, names[n + 1]),)))
     return items
 
@@ -459,11 +452,11 @@ def _creep_intermediates(i: int, j: int, contact: str | None = "tread") -> list[
     """
     ij = f"{i}{j}"
     items = []
-    general = contact in (None, "profile")
+    general = contact == "profile"
     keys = [f"Fs_Lx{ij}", f"Fs_Ly{ij}", f"Fs_Rx{ij}", f"Fs_Ry{ij}"]
     for key in keys + ([f"Ms_Lz{ij}", f"Ms_Rz{ij}"] if general else []):
         # expanded: 1 + a kappa - r_L/r0 cancels exactly to a kappa - lam y/r0 (to
-        # a kappa - dr_L/r0 with the geometry of the law chosen at run time)
+        # a kappa - dr_L/r0 with the profile's geometry)
         items.append(Intermediate(sym(key), _resolved(key, ij, contact), LIBRARY[key].eq))
     for k in "LR":
         fx, fy, norm = sym(f"Fs_{k}x{ij}"), sym(f"Fs_{k}y{ij}"), sym(f"Fn_{k}{ij}")
@@ -500,7 +493,7 @@ def _polach_intermediates(i: int, j: int, contact: str | None = "tread") -> list
     ij = f"{i}{j}"
     items = [m for m in _creep_intermediates(i, j, contact)
              if not m.symbol.name.startswith("alpha")]
-    if contact in ("tread", "flange"):  # the general form has them already
+    if contact != "profile":  # the general form has them already
         for key in (f"Ms_Lz{ij}", f"Ms_Rz{ij}"):
             items.append(Intermediate(sym(key), _resolved(key, ij, contact), LIBRARY[key].eq))
     load = resolve(F.NORMAL_LOAD / 2)  # Q = N_kz of (20), both wheels alike
@@ -571,20 +564,16 @@ def _flange_intermediates(i: int, j: int) -> list[Intermediate]:
 def _law_intermediates() -> list[Intermediate]:
     """The switches of the contact law chosen at run time: piecewise constant in the law,
     which is not differentiated (their derivatives are 0)."""
-    flange = CONTACTS.index("flange")
-    profile = CONTACTS.index("profile")
+    flange = CONE_CONTACTS.index("flange")
     return [Intermediate(FLANGE_SWITCH, sp.Piecewise((sp.Integer(1), sp.Eq(LAW, flange)),
                                                      (sp.Integer(0), True)),
-                         "flange", partials=()),
-            Intermediate(PROFILE_SWITCH, sp.Piecewise((sp.Integer(1), sp.Eq(LAW, profile)),
-                                                      (sp.Integer(0), True)),
-                         F.PROFILE_EQ, partials=())]
+                         "flange", partials=())]
 
 
 def _polach_kept(creep: str, contact: str | None = "tread") -> list[str]:
-    """The named quantities Polach's wheelset equations (and, where the law is chosen at
-    run time or is the profile's, every creep law's) keep as intermediates."""
-    general = contact in (None, "profile")
+    """The named quantities Polach's wheelset equations (and, with the profile's
+    geometry, every creep law's) keep as intermediates."""
+    general = contact == "profile"
     if creep != "polach" and not general:
         return []
     kept = [f"{name}{k}{c}{i}{j}" for i in TRUCKS for j in WHEELSETS for k in "LR"
@@ -609,9 +598,10 @@ def build_model(dof: int, creep: str, equations: str = "paper",
                 contact: str | None = "tread") -> ModelDescription:
     """Assemble the ``dof``-DOF model with ``creep`` creep from the 21-DOF equations.
 
-    ``contact`` is one law ("tread", "flange"), or None for every law chosen at run
-    time by :data:`LAW` (what ``make generate`` lowers: one module per size, creep model
-    and equation set). The one-law models are the references the tests compare with.
+    ``contact`` is one law ("tread", "flange", "profile"), or None for the laws of (35)
+    chosen at run time by :data:`LAW`. ``make generate`` lowers None and "profile" into
+    one module per size, creep model and equation set; the tread and flange models are
+    the references the tests compare with.
 
     Raises:
         ValueError: for an unknown ``dof``, ``creep``, ``equations`` or ``contact``.
@@ -637,8 +627,8 @@ def build_model(dof: int, creep: str, equations: str = "paper",
 
     intermediates: list[Intermediate] = _law_intermediates() if contact is None else []
     for i, j in wheelsets_of(dof):
-        if contact in (None, "profile"):
-            intermediates += _geometry(i, j, contact)
+        if contact == "profile":
+            intermediates += _geometry(i, j)
         intermediates += (_polach_intermediates(i, j, contact) if creep == "polach"
                           else _creep_intermediates(i, j, contact))
         if contact in (None, "flange"):

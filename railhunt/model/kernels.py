@@ -193,9 +193,10 @@ def load(dof: int, creep: str, equations: str = "paper", contact: str = "tread")
             or list(module.CONTACTS) != entry["contacts"]):
         raise StaleKernelsError(f"generated/{name}.py does not match the manifest: {REGENERATE}")
     kernels = [getattr(module, f"{kind}_{contact}") for kind in KINDS]
+    pattern = module.JACOBIAN_PATTERN_PROFILE if contact == "profile" else module.JACOBIAN_PATTERN
     return Kernels(name, dof, creep, equations, tuple(module.STATE_NAMES), tuple(module.PARAM_NAMES),
                    tuple(module.CREEP_NAMES), tuple(module.NORM_NAMES), *kernels,
-                   diagonal_blocks(module.JACOBIAN_PATTERN, module.N_STATES), contact)
+                   diagonal_blocks(pattern, module.N_STATES), contact)
 
 
 def diagonal_blocks(pattern, n: int) -> tuple[np.ndarray, ...]:
