@@ -32,6 +32,7 @@ from benchmarks.hopf import bench_hopf
 from benchmarks.march import bench_march
 from benchmarks.modes import bench_modes
 from benchmarks.polach import bench_polach
+from benchmarks.profile import bench_profile
 from benchmarks.scan import bench_scan
 from benchmarks.simulate import bench_simulate
 from benchmarks.sweep_interrupt import bench_sweep_interrupt
@@ -276,6 +277,7 @@ def main(argv: list[str] | None = None) -> int:
     bench_polach(rep, args.quick)
     bench_figures_nonlinear(rep, args.quick)
     bench_contact(rep, args.quick)
+    bench_profile(rep, args.quick)
     if args.fresh:
         from benchmarks.fresh import bench_fresh
         bench_fresh(rep)
