@@ -178,7 +178,7 @@ PROFILE_OPTIONS = (
     ("--rail-left", "rail_left", None, "the left rail's (default --rail)"),
     ("--rail-right", "rail_right", None, "the right rail's (default --rail)"),
     ("--smoothing", "smoothing", None, "the contact functions' smoothing length (Gaussian "
-     "standard deviation), mm (default 0.5; 0: none)"),
+     "standard deviation), mm (default 0.5; 0.05 to 5)"),
     ("--table-range", "table_range", None, "the contact table's half range of lateral "
      "displacements, mm (default 12)"),
 )
@@ -192,7 +192,8 @@ def add_profile_args(ap: argparse.ArgumentParser) -> None:
                        dest in ("smoothing", "table_range") else "NAME|FILE", help=text)
     g.add_argument("--conical-table", action="store_true",
                    help="the paper's conical geometry (35) as the table instead of the "
-                        "profiles: the profile law's check against --contact tread")
+                        "profiles: the profile law's check against --contact tread "
+                        "(default: the profiles)")
 
 
 def profile_contact(args):

@@ -254,10 +254,12 @@ def plot(path: Path, sim: timedomain.Simulation) -> None:
                           *(((axes[1, 0], sim.speed_kmh, "speed (km/h)"),) if ramp else ())):
         for j, i in enumerate(sim.lateral):
             ax.plot(xs, sim.x[:, i] * 1e3, lw=0.8, label=names[j])
+        edge, what = sim.delta, "flange clearance"
+        if sim.k.contact == "profile" and sim.params.profile is not None:
+            edge, what = sim.params.profile.range_mm / 1e3, "contact table's range"
         for s in (1, -1):
-            ax.axhline(s * sim.delta * 1e3, color="k", ls="--", lw=0.8,
-                       label=f"flange clearance ±{sim.delta * 1e3:.3g} mm" if s > 0
-                       else None)
+            ax.axhline(s * edge * 1e3, color="k", ls="--", lw=0.8,
+                       label=f"{what} ±{edge * 1e3:.3g} mm" if s > 0 else None)
         ax.set_xlabel(label)
         ax.set_ylabel("lateral displacement (mm)")
         if ramp and xs is sim.speed_kmh and sim.rate_kmh_s < 0:
@@ -290,8 +292,10 @@ def summary(sim: timedomain.Simulation, doc: dict) -> str:
                  f"evaluations, {s['wall_s'] * 1e3:.1f} ms")
     lat = doc["max_abs_lateral_m"]
     top = max(lat, key=lat.get)
-    lines.append(f"  largest |lateral displacement|: {top} {lat[top] * 1e3:.4g} mm (flange "
-                 f"clearance {sim.delta * 1e3:.4g} mm)")
+    edge = ("the profiles' flanges; the paper's clearance delta" if k.contact == "profile"
+            else "flange clearance")
+    lines.append(f"  largest |lateral displacement|: {top} {lat[top] * 1e3:.4g} mm ({edge} "
+                 f"{sim.delta * 1e3:.4g} mm)")
     if sim.params.profile is not None and k.contact == "profile":
         lines.append("  " + sim.params.contact_line())
         reach = sim.params.profile.range_mm

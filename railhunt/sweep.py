@@ -55,7 +55,8 @@ PLOT = "vcr.png"
 # The options that define the grid (the case). When none of them is given, the case is
 # DEFAULT_CASE's; the others only say how and where to run it.
 CASE_OPTIONS = ("vary", "log", "dof", "creep", "equations", "contact", "track", "friction",
-                "params", "set", "speed_range")
+                "params", "set", "speed_range",
+                *(dest for _, dest, _, _ in cli.PROFILE_OPTIONS), "conical_table")
 RUN_OPTIONS = ("out", "plot", "jobs", "scheduler", "resume", "quiet", "method")
 METHODS = ("search", "continuation")
 #: the most points a sweep may have (models times grid values; see journal.MAX_ITEMS)

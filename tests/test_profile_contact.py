@@ -156,6 +156,7 @@ def test_the_api_takes_s1002_on_60e1_by_default(model):
 @pytest.mark.parametrize("spec, words", [
     ({"smoothing_mm": -1.0}, "smoothing"), ({"smoothing_mm": 9.0}, "smoothing"),
     ({"range_mm": 1.0}, "range"), ({"smoothing_mm": math.nan}, "smoothing"),
+    ({"smoothing_mm": 0.0}, "between 0.05 and 5 mm"),
 ])
 def test_a_bad_profile_contact_is_refused(spec, words):
     with pytest.raises(ProfileContactError, match=words):

@@ -168,11 +168,12 @@ def test_contact_file_and_flag_for_the_same_parameter_is_refused(tmp_path, capsy
 def test_unused_setup_is_decided_in_one_place(monkeypatch):
     assert P.unused_by_vehicle(["gauge", "Kpx"], "tread") == ["gauge"]
     assert P.unused_by_vehicle(["rail_incl"], "flange") == ["rail_incl"]
+    assert P.unused_by_vehicle(["gauge", "rail_incl"], "profile") == []  # profiles use them
     monkeypatch.setattr(P, "SETUP_CONTACTS", frozenset({"flange"}))
     assert P.unused_by_vehicle(["rail_incl"], "flange") == []
     assert P.unused_text(["gauge"], "tread") == (
         "gauge is a parameter of the wheel-rail profiles, used by python -m railhunt.contact; "
-        "the vehicle's --contact tread does not depend on it")
+        "the vehicle's --contact tread|profile does not depend on it")
 
 
 def test_sweep_vary_of_the_gauge_is_refused_and_writes_nothing(tmp_path, capsys):

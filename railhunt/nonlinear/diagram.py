@@ -98,9 +98,17 @@ class Diagram:
     mesh: Mesh
     ramp: dict | None = None
     lowest: cycles.LowestStable = field(init=False)
+    #: the lowest stable cycle where it lies above the eigenvalue Vcr (the equilibrium is
+    #: unstable there already): then not the nonlinear critical speed, which is at most
+    #: the eigenvalue Vcr (model.md, "Hopf points"), and :attr:`lowest` is empty
+    above_eigenvalue_vcr: cycles.LowestStable | None = field(init=False, default=None)
 
     def __post_init__(self):
         self.lowest = cycles.lowest_stable(self.branches)
+        eig = self.search.vcr_kmh
+        if self.lowest.V is not None and eig is not None and self.lowest.V / KMH > eig + 1e-6:
+            self.above_eigenvalue_vcr = self.lowest
+            self.lowest = cycles.LowestStable(None)
 
     @property
     def delta(self) -> float:
@@ -135,6 +143,12 @@ class Diagram:
                 text += (f"; an upper bound: {len(shaky)} cycles below it have multipliers "
                          "too inaccurate to decide their stability (refine --intervals)")
             return text
+        above = self.above_eigenvalue_vcr
+        if above is not None:
+            return (f"the lowest stable cycle found, at {above.V / KMH:.2f} km/h (branch "
+                    f"{above.branch + 1}), lies above the eigenvalue Vcr, where the equilibrium "
+                    "is already unstable; no stable cycle was decided on the branch born at "
+                    "the onset (refine --intervals)")
         if not self.branches:
             degenerate = [c for c in self.hopf if c.criticality == DEGENERATE]
             if degenerate:

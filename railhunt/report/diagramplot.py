@@ -95,11 +95,15 @@ def _draw(ax, d: Diagram, labels: bool) -> None:
     for i, c in enumerate(d.hopf):
         yh = float(c.point.x[idx]) * 1e3
         ax.plot(c.speed_kmh, yh, "s", color="m", ms=6, label=lab("Hopf point") if i == 0 else None)
-    top = 1.15 * max(1.5e3 * d.delta, max(extremes), float(np.max(np.abs(y))) if len(y) else 0)
+    # with profile contact the flange is in the profiles: the line is the table's range
+    edge, edge_label = d.delta, "flange clearance"
+    if d.contact == "profile" and d.params.profile is not None:
+        edge, edge_label = d.params.profile.range_mm / 1e3, "contact table's range"
+    top = 1.15 * max(1.5e3 * edge, max(extremes), float(np.max(np.abs(y))) if len(y) else 0)
     ax.set_ylim(-top, top)
     for sgn in (1, -1):
-        ax.axhline(sgn * d.delta * 1e3, color="0.5", lw=1, ls=":",
-                   label=lab("flange clearance") if sgn > 0 else None)
+        ax.axhline(sgn * edge * 1e3, color="0.5", lw=1, ls=":",
+                   label=lab(edge_label) if sgn > 0 else None)
     if d.ramp and d.ramp.get("speed_kmh") is not None:
         ax.axvline(d.ramp["speed_kmh"], color="C3", lw=1, ls="-.", label=lab("ramp"))
 

@@ -37,6 +37,8 @@ from railhunt.wheelrail import geometry, profiles, track
 
 #: standard deviation of the Gaussian the contact functions are smoothed with, mm
 DEFAULT_SMOOTHING_MM = 0.5
+#: the shortest smoothing length taken, mm (five breakpoints of the finest grid)
+MIN_SMOOTHING_MM = 0.05
 #: the table's half range of lateral displacements, mm
 DEFAULT_RANGE_MM = 12.0
 #: the finest breakpoint spacing of the splines, mm
@@ -52,7 +54,7 @@ class ProfileContactError(profiles.ProfileError):
 def breakpoint_spacing(smoothing_mm: float) -> float:
     """The splines' breakpoint spacing: :data:`MAX_BREAKPOINT_MM`, or a third of the
     smoothing length where that is shorter, on the geometry grid (0.01 mm)."""
-    h = min(MAX_BREAKPOINT_MM, smoothing_mm / 3.0) if smoothing_mm > 0 else MAX_BREAKPOINT_MM
+    h = min(MAX_BREAKPOINT_MM, smoothing_mm / 3.0)
     return max(geometry.DEFAULT_STEP_MM, round(h / geometry.DEFAULT_STEP_MM)
                * geometry.DEFAULT_STEP_MM)
 
@@ -64,8 +66,9 @@ class ProfileContact:
     Attributes:
         wheel_left, wheel_right, rail_left, rail_right: profiles by built-in name or
             file (:func:`railhunt.wheelrail.profiles.profile`).
-        smoothing_mm: the Gaussian smoothing length of the contact functions, mm
-            (0: none; the functions are then only as smooth as the geometry).
+        smoothing_mm: the Gaussian smoothing length of the contact functions, mm (at
+            least :data:`MIN_SMOOTHING_MM`: a spline through an unsmoothed contact-point
+            jump rings, and the equilibrium solver cannot follow it).
         range_mm: the table's half range, mm.
         conical: the paper's geometry (35) as a table instead of the profiles
             (``r_k - r0 = +-lam y``, ``delta_k = lam``, ``phi_w = lam y / a`` with the
@@ -88,9 +91,11 @@ class ProfileContact:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ProfileContactError(f"{name}: a number of mm, got {v!r}")
-        if self.smoothing_mm < 0 or self.smoothing_mm > 5:
-            raise ProfileContactError(f"smoothing {self.smoothing_mm:g} mm: must be between 0 "
-                                      "and 5 mm")
+        if not MIN_SMOOTHING_MM <= self.smoothing_mm <= 5:
+            raise ProfileContactError(
+                f"smoothing {self.smoothing_mm:g} mm: must be between {MIN_SMOOTHING_MM:g} and "
+                "5 mm (the contact-point jumps make the unsmoothed functions discontinuous, "
+                "and the spline through a jump rings)")
         if not 2.0 <= self.range_mm <= 30.0:
             raise ProfileContactError(f"table range {self.range_mm:g} mm: must be between 2 "
                                       "and 30 mm")
