@@ -96,3 +96,27 @@ for dof in (6, 20):
         fft = f"{ff['speed_kmh']:.2f} ({ff['amplitude_m'] * 1000:.2f})" if ff else "none"
         b1t = f"{b1['points']}, {b1['stable_points']}, {b1['unreliable_points']}" if b1 else ""
         print(f"| {label} | {dof} | {d['eigenvalue_vcr_kmh']:.2f} | {nlt} | {d['nonlinear_vcr_at'] or ''} | {ampt} | {fft} | {b1t} | {d['_wall']} |")
+
+# --- the smoothing study (1:40, 1435 mm) ---------------------------------------
+print()
+print("| smoothing mm | 6-DOF Vcr km/h | f Hz | l1 | 20-DOF Vcr km/h | f Hz | l1 | 6-DOF nonlinear Vcr km/h (at) | branch 1: stable, undecided points | wall s |")
+print("|---:|---:|---:|---:|---:|---:|---:|---|---|---:|")
+for s in ("0", "0.1", "0.25", "0.5", "1.0", "2.0"):
+    cells = []
+    for dof in (6, 20):
+        p = HERE / "smoothing" / f"critical-{dof}-s{s}.json"
+        if not p.exists() or not p.read_text().strip():
+            err = (HERE / "smoothing" / f"critical-{dof}-s{s}.err").read_text().strip().splitlines()[-1]
+            cells.append(f"{err} | | ")
+            continue
+        d = json.loads(p.read_text())
+        lost = f" (equilibrium lost at {d['equilibrium_lost_kmh']:.2f})" if d["equilibrium_lost_kmh"] else ""
+        cells.append(f"{d['vcr_kmh']:.2f}{lost} | {d['frequency_hz']:.3f} | {d['l1']:.4g}")
+    name = "bif-6-1to40-1435" if s == "0.5" else f"bif-6-1to40-1435-s{s}"
+    b = bif(name) if s != "0" else None
+    if b:
+        b1 = b["branches"][0]
+        bt = f"{b['nonlinear_vcr_kmh']:.2f} ({b['nonlinear_vcr_at']}) | {b1['stable_points']}, {b1['unreliable_points']} | {b['_wall']}"
+    else:
+        bt = "| |"
+    print(f"| {s} | {cells[0]} | {cells[1]} | {bt} |")
