@@ -90,7 +90,11 @@ FIG4_DOFS = (6, 14, 20)
 FIG4_TITLE = "Max real part of the eigenvalues against speed"
 #: the report's page for the nonlinear critical speed (railhunt.figures.nonlinear)
 NONLINEAR = "nonlinear"
-ALL = ("fig4",) + tuple(FIGURES) + (NONLINEAR,)
+#: the report's page beyond the paper: the model options (railhunt.figures.models)
+MODELS = "models"
+#: the pages of their own layout, computed beside the figures
+PAGES = (NONLINEAR, MODELS)
+ALL = ("fig4",) + tuple(FIGURES) + PAGES
 
 
 def fig4_step(quick: bool) -> float:

@@ -14,6 +14,12 @@ cases, each with tread and with flange contact (whatever ``--contact`` says), wi
 their bifurcation diagrams: ``DIR/nonlinear.csv``, ``.json``, ``.png`` and one
 ``DIR/nonlinear-<dof>dof-<contact>.png`` per case.
 
+The page ``models`` (:mod:`railhunt.figures.models`) goes beyond the paper: the eigenvalue
+critical speed, frequency and Hopf criticality of the 6, 14 and 20-DOF models with
+Polach's creep law (constant friction, dry and wet rail) and on S1002/60E1 profiles
+(1:40 and 1:20, gauges 1435 and 1437 mm) beside the paper's model, and Vcr against the
+friction coefficient: ``DIR/models.csv``, ``.json`` and ``.png``.
+
 Every file of a run is made in a hidden folder of DIR and moved in with the report
 when all are done: an interruption (Ctrl-C, SIGTERM) leaves DIR as it was, stops the
 worker processes at once and removes that folder. ``--jobs`` above the cores is
@@ -35,8 +41,8 @@ import time
 from pathlib import Path
 
 from railhunt import cli
-from railhunt.figures import nonlinear, report
-from railhunt.figures.cases import ALL, FIGURES, NONLINEAR, compute, compute_fig4
+from railhunt.figures import models, nonlinear, report
+from railhunt.figures.cases import ALL, FIGURES, MODELS, NONLINEAR, PAGES, compute, compute_fig4
 from railhunt.figures.claims import Data, claim_118, claims, fig4_claims
 from railhunt.figures.plots import plot_fig4, plot_figure
 from railhunt.figures.tables import write_csv, write_fig4_csv
@@ -112,6 +118,8 @@ def _figures(args, out: Path, stage: Path, names, old, now) -> int:
         results = nonlinear.compute(nonlinear.cases(), args.quick, args.jobs, args.equations,
                                     stage)
         page = (results, time.perf_counter() - page_start)
+    beyond = models.run(args.quick, args.jobs, args.equations, stage) if MODELS in names \
+        else None
     points = compute(figs, args.quick, args.jobs, args.equations, args.contact)
     by_figure = {}
     if "fig4" in names:
@@ -136,9 +144,13 @@ def _figures(args, out: Path, stage: Path, names, old, now) -> int:
     note = claim_118(args.quick)
     wall = time.perf_counter() - start
     sections = {n: report.section(n, args.quick, by_figure[n], command, wall) for n in names
-                if n != NONLINEAR}
+                if n not in PAGES}
     if page is not None:
         sections[NONLINEAR] = nonlinear.section(table, args.quick, command, wall, page_wall)
+    if beyond is not None:
+        model_rows, models_wall, not_drawn_models = beyond
+        not_drawn += [f"{MODELS}.png: not drawn: {t}" for t in not_drawn_models]
+        sections[MODELS] = models.section(model_rows, args.quick, command, wall, models_wall)
     record = report.merged(old, now, sections, across, command, wall, note)
     running.check_interrupted()  # a signal whose KeyboardInterrupt was swallowed
     with running.signals_held():  # every file, then the report, or none of them
@@ -152,6 +164,9 @@ def _figures(args, out: Path, stage: Path, names, old, now) -> int:
     if page is not None:
         for r in table:
             print(f"{NONLINEAR}  {r['case']}: {nonlinear.summary_line(r)}")
+    if beyond is not None:
+        for line in models.summary_lines(beyond[0]):
+            print(f"{MODELS}  {line}")
     kept = [n for n in record["figures"] if n not in names]
     print(f"wrote {path} and the figures' CSV and PNG files "
           f"({time.perf_counter() - start:.0f} s)"

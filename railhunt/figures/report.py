@@ -17,7 +17,7 @@ import platform
 from importlib.metadata import version
 from pathlib import Path
 
-from railhunt.figures.cases import ALL, FIG4_TITLE, FIGURES, NONLINEAR, fig4_grid_text
+from railhunt.figures.cases import ALL, FIG4_TITLE, FIGURES, MODELS, NONLINEAR, fig4_grid_text
 from railhunt.figures.claims import Claim
 from railhunt.model import kernels
 from railhunt.model.params import ParameterError
@@ -131,8 +131,12 @@ def render(record: dict) -> str:
     """report.md from the record."""
     s, env = record["settings"], record["environment"]
     claim_list = claims_of(record)
+    pages = [t for n, t in ((NONLINEAR, "the nonlinear critical speed"),
+                            (MODELS, "the model options beyond the paper"))
+             if n in record["figures"]]
     title = "# railhunt and the paper's Figures 4 to 11" + (
-        ", and the nonlinear critical speed" if NONLINEAR in record["figures"] else "")
+        f", and {pages[0]}" if len(pages) == 1 else
+        f", {', '.join(pages[:-1])} and {pages[-1]}" if pages else "")
     lines = [title, "",
              _made_by(record) + f" on {env['cores']} cores (Python {env['python']}, numpy "
              f"{env['numpy']}, numba {env['numba']}; model hash `{s['model_hash'][:12]}`)."
@@ -159,11 +163,11 @@ def render(record: dict) -> str:
                       f"{n} {v}" for v, n in counts.items() if n) + ".", "",
                   "| figure | claim | verdict |", "|---|---|---|"]
         lines += [f"| {c.figure} | {c.text} | {c.verdict} |" for c in claim_list]
-    else:  # a page without claims of the paper (--only nonlinear)
+    else:  # pages without claims of the paper (--only nonlinear, --only models)
         lines += ["No claim of the paper is decided on the pages computed."]
     lines += ["", "## The 118 km/h statement (Section 4)", "", record["note_118"], ""]
     for name, sec in record["figures"].items():
-        if "body" in sec:  # a page of its own layout (railhunt.figures.nonlinear)
+        if "body" in sec:  # a page of its own layout (railhunt.figures.nonlinear, .models)
             lines += [f"## {sec['heading']}", "", *sec["body"]]
             continue
         lines += [f"## {name[:3].title()}. {name[3:]}: {sec['title']}", "",
