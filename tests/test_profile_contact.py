@@ -227,3 +227,19 @@ def test_simulate_on_profiles_says_when_it_leaves_the_table(model, tmp_path, cap
                                         "--out", str(tmp_path / "x")], capsys)
     assert code == 0
     assert "on S1002/60E1" in out and "beyond the contact table's +-12 mm" in out
+
+
+@pytest.mark.parametrize("model", ["dof6_nonlinear"])
+def test_the_nonlinear_critical_speed_is_never_above_the_eigenvalue_vcr(model):
+    """With 2 mm smoothing the onset (193.64 km/h) is subcritical and its branch's cycles
+    cannot be decided on the default mesh, while a branch from a Hopf point far above has
+    decided stable cycles: those are not the nonlinear critical speed, which is at most
+    the eigenvalue Vcr (docs/model.md, "Hopf points")."""
+    from railhunt.nonlinear import diagram
+    d = diagram.compute(6, "nonlinear", Parameters(profile=ProfileContact(smoothing_mm=2.0)),
+                        (10.0, 700.0), contact="profile")
+    eig = d.eigenvalue_vcr_kmh
+    assert eig is not None
+    assert d.above_eigenvalue_vcr is not None and d.above_eigenvalue_vcr.V * 3.6 > eig
+    assert d.nonlinear_vcr_kmh is None and d.as_dict()["nonlinear_vcr_kmh"] is None
+    assert "lies above the eigenvalue Vcr" in d.nonlinear_note()
