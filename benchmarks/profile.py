@@ -53,7 +53,12 @@ def bench_profile(rep, quick: bool) -> None:
         rep.add(f"critical_{contact}_dof{dof}_ms", ms[contact], "ms",
                 f"Vcr {r.vcr_kmh or float('nan'):.2f} km/h, {r.evaluations} eigen-analyses")
     rep.add(f"critical_profile_over_tread_dof{dof}", ms["profile"] / ms["tread"], "x",
-            "target <= 1.5")
+            "target <= 1.5 (the searches find different answers: "
+            f"{_crossings(results['profile'])} and {_crossings(results['tread'])} crossings "
+            "refined)")
+    per = {c: ms[c] / max(results[c].evaluations, 1) for c in ms}
+    rep.add(f"critical_profile_over_tread_dof{dof}_per_analysis", per["profile"] / per["tread"],
+            "x", f"per eigen-analysis: {per['profile']:.3f} against {per['tread']:.3f} ms")
     base = run_python("import numba, numpy, railhunt.model.kernels, railhunt.wheelrail.vehicle")
     cold = {}
     for contact in ("tread", "profile"):
@@ -74,3 +79,8 @@ def bench_profile(rep, quick: bool) -> None:
     points = sum(len(b.points) for b in d.branches)
     rep.add(f"bifurcation_profile_dof{dof}_warm_s", wall, "s",
             f"{len(d.branches)} branches, {points} cycles (target <= 120)")
+
+
+def _crossings(result) -> int:
+    """The crossings a search refined: each interval's onset and end."""
+    return sum((i.onset is not None) + (i.end is not None) for i in result.intervals)
