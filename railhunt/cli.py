@@ -320,6 +320,13 @@ def parameters(args, varied: dict | None = None, flag: str = "--vary") -> Parame
     if contact == "profile":
         params = params.with_profile(profile_contact(args))
         params.contact_table()  # the profiles read and the geometry computed: errors now
+        ignored = [f for f in _profile_options_given(args)
+                   if f not in ("--conical-table", "--smoothing", "--table-range")]
+        if getattr(args, "conical_table", False) and ignored:
+            warnings.warn(UnusedParameterWarning(
+                f"{', '.join(ignored)}: --conical-table takes the paper's geometry (35) "
+                "instead of the profiles; the results are those without "
+                f"{'it' if len(ignored) == 1 else 'them'}"), stacklevel=2)
     elif _profile_options_given(args):
         given = _profile_options_given(args)
         warnings.warn(UnusedParameterWarning(

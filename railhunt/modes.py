@@ -73,6 +73,8 @@ def summary(result: ModesResult, d: dict | None = None) -> str:
              f"phise = {v['phise']:g} rad: {result.n_modes} modes tracked at "
              f"{len(result.speeds)} speeds, {result.speeds[0]:g} to {result.speeds[-1]:g} km/h "
              f"(step {result.step:g} km/h)"]
+    if result.contact == "profile" and result.params.profile is not None:
+        lines.append("  " + result.params.contact_line())
     if result.equilibrium_lost_kmh is not None:
         lines.append(f"  no equilibrium continued at {result.equilibrium_lost_kmh:g} km/h (a fold of "
                      "the branch followed from the lowest speed): higher speeds not analysed")

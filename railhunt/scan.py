@@ -85,6 +85,8 @@ def _run(args) -> int:
     try:
         for d, c in models:  # filled speed by speed, so that Ctrl-C keeps what is done
             contact = "" if args.contact == "tread" else f", {args.contact} contact"
+            if args.contact == "profile":  # which profiles, and how smoothed
+                contact += " " + params.contact_line()
             table = results.setdefault(f"{d}-DOF {c}{contact}", [])
             for v, r in zip(speeds, iter_scan(d, c, params, speeds=speeds,
                                               equations=args.equations,

@@ -76,6 +76,8 @@ def _run(args) -> int:
     else:
         print(f"{case}: Vcr = {point.speed_kmh:.4f} km/h "
               f"(Hopf point, {point.frequency_hz:.3f} Hz, {onset.criticality})")
+        if args.contact == "profile":
+            print("  " + params.contact_line())
         for w in warnings:
             print(f"  warning: {w}")
         print(f"{'parameter':>10} {'value':>12} {'unit':>8} {'dVcr/dp (km/h per unit)':>24}"

@@ -161,6 +161,13 @@ def test_the_api_takes_s1002_on_60e1_by_default(model):
 def test_a_bad_profile_contact_is_refused(spec, words):
     with pytest.raises(ProfileContactError, match=words):
         ProfileContact(**spec)
+    with pytest.raises(ParameterError, match=words):  # the API's error too
+        ProfileContact(**spec)
+
+
+def test_a_profile_that_is_not_a_profile_contact_is_refused():
+    with pytest.raises(ParameterError, match="profile must be a .*ProfileContact"):
+        Parameters(profile="S1002")
 
 
 def test_a_setup_that_does_not_fit_is_a_parameter_error():
@@ -203,7 +210,8 @@ def test_critical_on_profiles_reports_its_geometry(model, capsys):
     doc = json.loads(out)
     prof = doc["params"]["profile"]
     assert prof["smoothing_mm"] == 0.5 and prof["geometry"] == "profiles"
-    assert 0.1 < prof["tan_gamma_e_3mm"] < 0.3 and prof["jumps"]
+    geo = doc["contact_geometry"]
+    assert 0.1 < geo["tan_gamma_e_3mm"] < 0.3 and geo["jumps"]
     code, out, _ = _run(critical.main, ["--dof", "6", "--contact", "profile"], capsys)
     assert "on S1002/60E1 at 1:40, gauge 1435 mm" in out and "smoothing 0.5 mm" in out
 

@@ -169,11 +169,15 @@ def test_unused_setup_is_decided_in_one_place(monkeypatch):
     assert P.unused_by_vehicle(["gauge", "Kpx"], "tread") == ["gauge"]
     assert P.unused_by_vehicle(["rail_incl"], "flange") == ["rail_incl"]
     assert P.unused_by_vehicle(["gauge", "rail_incl"], "profile") == []  # profiles use them
+    assert P.unused_by_vehicle(["lam", "Kr", "Kpx"], "profile") == ["lam", "Kr"]
+    assert P.unused_text(["lam"], "profile") == (
+        "lam is a parameter of the paper's conical contact; --contact profile takes the "
+        "geometry from the profiles and does not depend on it")
     monkeypatch.setattr(P, "SETUP_CONTACTS", frozenset({"flange"}))
     assert P.unused_by_vehicle(["rail_incl"], "flange") == []
     assert P.unused_text(["gauge"], "tread") == (
-        "gauge is a parameter of the wheel-rail profiles, used by python -m railhunt.contact; "
-        "the vehicle's --contact tread|profile does not depend on it")
+        "gauge is a parameter of the wheel-rail profiles, used by python -m railhunt.contact "
+        "and --contact profile; the vehicle's --contact tread|profile does not depend on it")
 
 
 def test_sweep_vary_of_the_gauge_is_refused_and_writes_nothing(tmp_path, capsys):
@@ -182,8 +186,8 @@ def test_sweep_vary_of_the_gauge_is_refused_and_writes_nothing(tmp_path, capsys)
                                      "--out", str(out)], capsys)
     assert code == 2 and err.count("\n") == 1, err
     assert err.startswith("error: --vary gauge: gauge is a parameter of the wheel-rail "
-                          "profiles, used by python -m railhunt.contact; the vehicle's "
-                          "--contact tread|flange does not depend on it")
+                          "profiles, used by python -m railhunt.contact and --contact "
+                          "profile; the vehicle's --contact tread|flange does not depend on it")
     assert not out.exists()
 
 

@@ -142,7 +142,7 @@ def render(record: dict) -> str:
              f"{env['numpy']}, numba {env['numba']}; model hash `{s['model_hash'][:12]}`)."
              + (" **Quick mode: coarse grids.**" if s["quick"] else ""), "",
              f"Every value is what railhunt's model gives (docs/model.md, `{s['equations']}` "
-             f"equations{'' if s.get('contact', 'tread') == 'tread' else ', flange contact'}, "
+             f"equations{'' if s.get('contact', 'tread') == 'tread' else ', ' + s['contact'] + ' contact'}, "
              "Appendix A values except as each caption says; assumed values Icy, "
              "hc, Cpx, Cpy, g at their defaults). Vcr is the lowest speed in 10-700 km/h at "
              "which the largest real part of the eigenvalues becomes positive (the paper's "

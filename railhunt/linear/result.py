@@ -306,6 +306,9 @@ class CriticalResult:
             "equilibrium_lost_cause": self.loss_cause,
             "speed_range_kmh": list(self.speed_range),
             "params": self.params.as_dict(), "assumed": self.params.assumed(),
+            # the profiles' geometry at these parameters (conicity, contact-point jumps)
+            **({"contact_geometry": self.params.contact_table().describe()}
+               if self.params.profile is not None else {}),
             "evaluations": self.evaluations,
             "first_only": self.first_only,
         }

@@ -285,21 +285,31 @@ def check_setup(values: dict) -> None:
             f"({values['gauge']:g} m): the wheelset does not fit the track")
 
 
+#: the parameters of the paper's conical contact that the profiles replace (the conicity,
+#: and the dead-band flange's stiffness): the profile law does not depend on them
+CONICAL_ONLY = ("lam", "Kr")
+
+
 def unused_by_vehicle(names, contact: str) -> list[str]:
-    """The wheel-rail setup's parameters among ``names`` that the vehicle's contact law
-    ``contact`` does not use (all of them unless it is in :data:`SETUP_CONTACTS`)."""
+    """The parameters among ``names`` that the vehicle's contact law ``contact`` does not
+    use: the wheel-rail setup unless the law is in :data:`SETUP_CONTACTS`, the conical
+    contact's :data:`CONICAL_ONLY` where it is."""
     if contact in SETUP_CONTACTS:
-        return []
+        return [n for n in names if n in CONICAL_ONLY]
     return [n for n in names if n in SETUP]
 
 
 def unused_text(names, contact: str) -> str:
-    """Why the vehicle with ``contact`` does not use the setup parameters ``names``."""
-    others = "|".join(c for c in kernels.CONTACTS if c not in SETUP_CONTACTS)
+    """Why the vehicle with ``contact`` does not use the parameters ``names``."""
     one = len(names) == 1
+    if contact in SETUP_CONTACTS:
+        return (f"{', '.join(names)} {'is a parameter' if one else 'are parameters'} of the "
+                f"paper's conical contact; --contact {contact} takes the geometry from the "
+                f"profiles and does not depend on {'it' if one else 'them'}")
+    others = "|".join(c for c in kernels.CONTACTS if c not in SETUP_CONTACTS)
     return (f"{', '.join(names)} {'is a parameter' if one else 'are parameters'} of the "
-            "wheel-rail profiles, used by python -m railhunt.contact; the vehicle's "
-            f"--contact {others} does not depend on {'it' if one else 'them'}")
+            "wheel-rail profiles, used by python -m railhunt.contact and --contact profile; "
+            f"the vehicle's --contact {others} does not depend on {'it' if one else 'them'}")
 
 
 def cant_outside(R: float, phise: float) -> str | None:
@@ -350,6 +360,10 @@ class Parameters:
     def __post_init__(self):
         if self.track not in TRACKS:
             raise ParameterError(f"unknown track {self.track!r}; choose tangent or curved")
+        if self.profile is not None and not callable(getattr(self.profile, "table", None)):
+            raise ParameterError(
+                f"profile must be a railhunt.wheelrail.vehicle.ProfileContact, got "
+                f"{type(self.profile).__name__} {self.profile!r}", arg="profile")
         values = {name: info.default for name, info in table().items()}
         values.update(TRACKS[self.track] or {})
         if self.friction is not None:
@@ -433,8 +447,8 @@ class Parameters:
         preset they started from (``"friction"``: "dry", "wet" or None)."""
         out: dict = {n: ("inf" if math.isinf(v) else v) for n, v in self.values.items()}
         out["friction"] = self.friction
-        if self.profile is not None:
-            out["profile"] = self.contact_table().describe()
+        if self.profile is not None:  # the spec: the same for every point of a study
+            out["profile"] = self.profile.describe()
         return out
 
     def given(self) -> dict[str, float]:

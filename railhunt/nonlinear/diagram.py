@@ -247,6 +247,8 @@ class Diagram:
         eqs = "" if self.k.equations == "paper" else f", {self.k.equations} equations"
         lines = [f"{self.k.dof}-DOF, {self.k.creep} creep{eqs}, {self.contact} contact, "
                  f"R = {v['R']:g} m, phise = {v['phise']:g} rad"]
+        if self.contact == "profile" and self.params.profile is not None:
+            lines.append("  " + self.params.contact_line())
         eig = self.eigenvalue_vcr_kmh
         lines.append(f"  eigenvalue Vcr   {'none in the range' if eig is None else f'{eig:.2f} km/h'}")
         nl = self.nonlinear_vcr_kmh

@@ -463,6 +463,17 @@ def contact_table(setup: Setup, half_range: float = DEFAULT_HALF_RANGE_MM,
     hit = _CACHE.get(key)
     if hit is not None:
         return hit
+    # where a wheel misses its rail the search meets NaN gaps: that is reported as a
+    # ProfileError below, not as numpy's warning
+    with np.errstate(invalid="ignore", divide="ignore"):
+        table = _table(setup, y, step, roll, key)
+    if len(_CACHE) >= _CACHE_SIZE:
+        _CACHE.pop(next(iter(_CACHE)))
+    _CACHE[key] = table
+    return table
+
+
+def _table(setup: Setup, y: np.ndarray, step: float, roll: bool, key: str) -> ContactTable:
     left, right = _sides(setup)
     phi0 = None
     if roll:
@@ -483,9 +494,5 @@ def contact_table(setup: Setup, half_range: float = DEFAULT_HALF_RANGE_MM,
                 f"{below:.3g} mm below its tape circle, on its flange: flange-back spacing "
                 f"{setup.flange_back:g} mm and gauge {setup.gauge:g} mm leave the flanges no "
                 "room between the rails")
-    table = ContactTable(setup, **cols, jumps=_locate_jumps(left, right, cols, cands),
-                         key=key, roll_included=roll)
-    if len(_CACHE) >= _CACHE_SIZE:
-        _CACHE.pop(next(iter(_CACHE)))
-    _CACHE[key] = table
-    return table
+    return ContactTable(setup, **cols, jumps=_locate_jumps(left, right, cols, cands),
+                        key=key, roll_included=roll)

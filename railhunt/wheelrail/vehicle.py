@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from railhunt.model.params import ParameterError
 from railhunt.wheelrail import geometry, profiles, track
 
 #: standard deviation of the Gaussian the contact functions are smoothed with, mm
@@ -47,8 +48,9 @@ _CACHE: dict[str, "VehicleTable"] = {}
 _CACHE_SIZE = 16
 
 
-class ProfileContactError(profiles.ProfileError):
-    """A profile contact that cannot be set up (a profile, a setup, a smoothing)."""
+class ProfileContactError(profiles.ProfileError, ParameterError):
+    """A profile contact that cannot be set up (a smoothing, a range): a ParameterError
+    of the API as well."""
 
 
 def breakpoint_spacing(smoothing_mm: float) -> float:
