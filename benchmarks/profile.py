@@ -40,23 +40,30 @@ def bench_profile(rep, quick: bool) -> None:
     Parameters(profile=spec).contact_table()
     rep.add("profile_table_s", time.perf_counter() - t, "s",
             "geometry on +-12 mm every 0.01 mm, smoothing, quintic spline (in the process)")
-    cases = {"tread": Parameters(), "profile": Parameters(profile=spec)}
-    results = {c: critical_speed(dof, "nonlinear", p, contact=c) for c, p in cases.items()}
+    # the profile law on the conical table of (35) finds the tread law's answer: the same
+    # search, so their ratio is the profile law's own cost
+    cases = {"tread": Parameters(), "profile": Parameters(profile=spec),
+             "conical_table": Parameters(profile=vehicle.ProfileContact(conical=True))}
+    law = {"tread": "tread", "profile": "profile", "conical_table": "profile"}
+    results = {c: critical_speed(dof, "nonlinear", p, contact=law[c]) for c, p in cases.items()}
     samples = {c: [] for c in cases}
     for _ in range(3 if quick else 9):  # alternating, so a noisy machine slows both alike
-        for contact, params in cases.items():
+        for case, params in cases.items():
             t = time.perf_counter()
-            results[contact] = critical_speed(dof, "nonlinear", params, contact=contact)
-            samples[contact].append(time.perf_counter() - t)
+            results[case] = critical_speed(dof, "nonlinear", params, contact=law[case])
+            samples[case].append(time.perf_counter() - t)
     ms = {c: statistics.median(s) * 1e3 for c, s in samples.items()}
     for contact, r in results.items():
         rep.add(f"critical_{contact}_dof{dof}_ms", ms[contact], "ms",
                 f"Vcr {r.vcr_kmh or float('nan'):.2f} km/h, {r.evaluations} eigen-analyses")
+    rep.add(f"critical_conical_table_over_tread_dof{dof}", ms["conical_table"] / ms["tread"],
+            "x", "target <= 1.5: the profile law on the table of (35), the same answer "
+            f"({results['conical_table'].vcr_kmh:.2f} km/h) and search as tread")
     rep.add(f"critical_profile_over_tread_dof{dof}", ms["profile"] / ms["tread"], "x",
-            "target <= 1.5 (the searches find different answers: "
+            "S1002/60E1 (the searches find different answers: "
             f"{_crossings(results['profile'])} and {_crossings(results['tread'])} crossings "
             "refined)")
-    per = {c: ms[c] / max(results[c].evaluations, 1) for c in ms}
+    per = {c: ms[c] / max(results[c].evaluations, 1) for c in ("profile", "tread")}
     rep.add(f"critical_profile_over_tread_dof{dof}_per_analysis", per["profile"] / per["tread"],
             "x", f"per eigen-analysis: {per['profile']:.3f} against {per['tread']:.3f} ms")
     base = run_python("import numba, numpy, railhunt.model.kernels, railhunt.wheelrail.vehicle")
