@@ -251,3 +251,29 @@ def test_the_nonlinear_critical_speed_is_never_above_the_eigenvalue_vcr(model):
     assert d.above_eigenvalue_vcr is not None and d.above_eigenvalue_vcr.V * 3.6 > eig
     assert d.nonlinear_vcr_kmh is None and d.as_dict()["nonlinear_vcr_kmh"] is None
     assert "lies above the eigenvalue Vcr" in d.nonlinear_note()
+
+
+@pytest.mark.parametrize("model", ["dof6_nonlinear"])
+@pytest.mark.parametrize("spec, tol", [(ProfileContact(conical=True), 1e-3),
+                                       (ProfileContact(), 2e-2)])
+def test_the_kinematic_frequency_is_klingels_at_low_speed(model, spec, tol):
+    """Free wheelsets (primary stiffness 100 N/m) at 5 km/h on tangent track: the hunting
+    frequency is Klingel's V/(2 pi) sqrt(lam_e / (r0 a)) with the equivalent conicity of
+    the table's slope at the centre, lam_e = (r_L' - r_R') / 2, divided by
+    sqrt(1 + r0 phi_w') for the roll rate in the lateral creepage (15b)-(16b)."""
+    from railhunt.linear.analysis import Workspace
+    from railhunt.linear.branch import equilibrium
+    k = kernels.load(6, "nonlinear", contact="profile")
+    params = Parameters({"Kpx": 100.0, "Kpy": 100.0, "lam": 0.2}, track="tangent",
+                        profile=spec)
+    V = 5.0 / 3.6
+    p = params.vector(V)
+    lam_e = 0.5 * (contact_function(p, BASE, 0, 1, 0.0) - contact_function(p, BASE, 1, 1, 0.0))
+    roll = contact_function(p, BASE, 4, 1, 0.0)
+    r0, a = params.values["r0"], params.values["a"]
+    klingel = V / (2 * math.pi) * math.sqrt(lam_e / (r0 * a)) / math.sqrt(1 + r0 * roll)
+    eq = equilibrium(Workspace(k), p)
+    J = np.empty((k.n_states, k.n_states))
+    k.jacobian(eq.x, p, J)
+    freqs = [e.imag / (2 * math.pi) for e in np.linalg.eigvals(J) if e.imag > 0]
+    assert freqs and min(abs(f / klingel - 1) for f in freqs) < tol
