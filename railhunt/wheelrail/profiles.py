@@ -24,6 +24,7 @@ from __future__ import annotations
 import hashlib
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -389,6 +390,16 @@ def read_profile(path: Path | str, kind: str) -> Profile:
     return Profile(str(path), kind, y, z, f"file {path}")
 
 
+@lru_cache(maxsize=None)
+def _built(make) -> Profile:
+    """A built-in profile, made once per process (S1002 takes 8 ms to build, and every
+    point of a profile-contact study asks for its wheels): its points read-only."""
+    prof = make()
+    prof.y.setflags(write=False)
+    prof.z.setflags(write=False)
+    return prof
+
+
 def profile(spec: str, kind: str) -> Profile:
     """A built-in profile by name (``S1002``; ``60E1``, ``UIC60``; ``cone:LAM``;
     ``circle:R``) or else a file path.
@@ -400,7 +411,7 @@ def profile(spec: str, kind: str) -> Profile:
     key = spec.strip()
     for name, make in builtin.items():
         if key.upper() == name.upper():
-            return make()
+            return _built(make)
     prefix = "cone:" if kind == "wheel" else "circle:"
     if key.lower().startswith(prefix):
         try:
