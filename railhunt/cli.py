@@ -188,8 +188,8 @@ def add_profile_args(ap: argparse.ArgumentParser) -> None:
     """The profile contact's options (used with ``--contact profile`` only)."""
     g = ap.add_argument_group("profile contact (with --contact profile)")
     for flag, dest, default, text in PROFILE_OPTIONS:
-        g.add_argument(flag, dest=dest, default=None, metavar="MM" if default is None and
-                       dest in ("smoothing", "table_range") else "NAME|FILE", help=text)
+        g.add_argument(flag, dest=dest, default=None, help=text,
+                       metavar="MM" if dest in ("smoothing", "table_range") else "NAME|FILE")
     g.add_argument("--conical-table", action="store_true",
                    help="the paper's conical geometry (35) as the table instead of the "
                         "profiles: the profile law's check against --contact tread "
@@ -208,7 +208,8 @@ def profile_contact(args):
         text = getattr(args, dest, None)
         if text is not None:
             kw["smoothing_mm" if dest == "smoothing" else "range_mm"] = to_float(flag, text)
-    wheel, rail = args.wheel or "S1002", args.rail or "60E1"
+    wheel = args.wheel or vehicle.ProfileContact.wheel_left  # the defaults: S1002, 60E1
+    rail = args.rail or vehicle.ProfileContact.rail_left
     try:
         return vehicle.ProfileContact(
             args.wheel_left or wheel, args.wheel_right or wheel, args.rail_left or rail,
@@ -327,8 +328,7 @@ def parameters(args, varied: dict | None = None, flag: str = "--vary") -> Parame
                 f"{', '.join(ignored)}: --conical-table takes the paper's geometry (35) "
                 "instead of the profiles; the results are those without "
                 f"{'it' if len(ignored) == 1 else 'them'}"), stacklevel=2)
-    elif _profile_options_given(args):
-        given = _profile_options_given(args)
+    elif given := _profile_options_given(args):
         warnings.warn(UnusedParameterWarning(
             f"{', '.join(given)}: {'an option' if len(given) == 1 else 'options'} of "
             f"--contact profile; with --contact {contact} the results are those without "
