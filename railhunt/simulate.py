@@ -26,6 +26,7 @@ from railhunt.model.inputs import MAX_SPEED_KMH, MIN_SPEED_KMH, speed_bound
 from railhunt.model.params import ParameterError, to_float
 from railhunt.nonlinear import integrate, ramp, timedomain
 from railhunt.studies import journal
+from railhunt.wheelrail import vehicle
 
 CSV_NAME, JSON_NAME, PLOT_NAME = "simulation.csv", "simulation.json", "lateral.png"
 DEFAULT_OUT = Path("results") / "simulate"
@@ -254,9 +255,7 @@ def plot(path: Path, sim: timedomain.Simulation) -> None:
                           *(((axes[1, 0], sim.speed_kmh, "speed (km/h)"),) if ramp else ())):
         for j, i in enumerate(sim.lateral):
             ax.plot(xs, sim.x[:, i] * 1e3, lw=0.8, label=names[j])
-        edge, what = sim.delta, "flange clearance"
-        if sim.k.contact == "profile" and sim.params.profile is not None:
-            edge, what = sim.params.profile.range_mm / 1e3, "contact table's range"
+        edge, what = vehicle.lateral_edge(sim.params, sim.k.contact)
         for s in (1, -1):
             ax.axhline(s * edge * 1e3, color="k", ls="--", lw=0.8,
                        label=f"{what} ±{edge * 1e3:.3g} mm" if s > 0 else None)

@@ -347,8 +347,7 @@ def options(k: kernels.Kernels, params: Parameters, speed_range, omega: float,
         "contact no longer holds there, so the branch stops (flange contact is needed to "
         "follow it)")
     if k.contact == "profile":  # the flange is in the profiles; the table has its range
-        reach = (params.profile.range_mm if params.profile is not None
-                 else vehicle.DEFAULT_RANGE_MM) / 1e3
+        reach = vehicle.lateral_edge(params, k.contact)[0]
         limit, reason = reach, (
             f"a wheelset leaves the contact table (|y| > {1e3 * reach:g} mm), where its "
             "wheel climbs the flange: outside the model, so the branch stops")

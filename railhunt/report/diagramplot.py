@@ -12,6 +12,7 @@ from railhunt.model.params import KMH
 from railhunt.nonlinear import cycles
 from railhunt.nonlinear.diagram import LEADING, Diagram
 from railhunt.report import plotting
+from railhunt.wheelrail import vehicle
 
 
 def plot(d: Diagram, path) -> None:
@@ -95,10 +96,7 @@ def _draw(ax, d: Diagram, labels: bool) -> None:
     for i, c in enumerate(d.hopf):
         yh = float(c.point.x[idx]) * 1e3
         ax.plot(c.speed_kmh, yh, "s", color="m", ms=6, label=lab("Hopf point") if i == 0 else None)
-    # with profile contact the flange is in the profiles: the line is the table's range
-    edge, edge_label = d.delta, "flange clearance"
-    if d.contact == "profile" and d.params.profile is not None:
-        edge, edge_label = d.params.profile.range_mm / 1e3, "contact table's range"
+    edge, edge_label = vehicle.lateral_edge(d.params, d.contact)
     top = 1.15 * max(1.5e3 * edge, max(extremes), float(np.max(np.abs(y))) if len(y) else 0)
     ax.set_ylim(-top, top)
     for sgn in (1, -1):

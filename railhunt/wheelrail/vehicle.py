@@ -260,3 +260,13 @@ def for_contact(params, contact: str):
     if contact == "profile" and params.profile is None:
         return params.with_profile(ProfileContact())
     return params
+
+
+def lateral_edge(params, contact: str) -> tuple[float, str]:
+    """The lateral displacement where a wheelset leaves the model's contact (m) and its
+    name: with profile contact the table's range (the flange is in the profiles), else
+    the paper's flange clearance ``delta``."""
+    if contact == "profile":
+        mm = params.profile.range_mm if params.profile is not None else DEFAULT_RANGE_MM
+        return mm / 1e3, "contact table's range"
+    return float(params.values["delta"]), "flange clearance"
