@@ -82,10 +82,14 @@ def kernel_table(m: LoweredModule) -> list[dict]:
 
 def entry_points(m: LoweredModule) -> list[dict]:
     """The kernels each law of (35) exposes: ``<kernel>_<contact>(args)`` calling the
-    kernel's compiled function with the law's index."""
+    kernel's compiled function with the law's index, read from the module's array
+    ``LAW_INDEX``: an int64 value, where a literal ``0`` or ``1`` would make numba
+    compile the whole kernel once more for each law (it specialises a call on a literal
+    argument)."""
     return [{"name": f"{k['name']}_{contact}", "kernel": k["name"], "args": k["args"],
              "contact": contact, "law": CONE_CONTACTS.index(contact),
-             "call": k["core_args"].replace("law", str(CONE_CONTACTS.index(contact)), 1)}
+             "call": k["core_args"].replace(
+                 "law", f"LAW_INDEX[{CONE_CONTACTS.index(contact)}]", 1)}
             for contact in m.contacts for k in kernel_table(m)]
 
 

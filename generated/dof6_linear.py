@@ -26,7 +26,8 @@ The laws of the paper's conical geometry (35) share one compiled function per ke
 _<kernel>(x, p, law, ...), which each of their entry points calls with the law's index
 (tread 0, flange 1): the law selects terms at run time and is never
 differentiated, so each law's derivatives are exactly those of a model of that law
-alone, and a process that uses both laws compiles each kernel once. The profile law's
+alone, and a process that uses both laws compiles each kernel once (the entry points
+pass the index as a run-time value, LAW_INDEX[law], not as a literal). The profile law's
 entry points (<kernel>_profile) are compiled functions of their own, so a process that
 does not use it compiles none of it.
 
@@ -131,6 +132,7 @@ Creep outputs of creep_norms:
 
 import math
 
+import numpy as np
 from numba import njit
 
 from railhunt.model.contactfn import contact_function
@@ -141,7 +143,11 @@ CREEP = "linear"
 EQUATIONS = "paper"
 #: the contact laws, by the index the compiled functions take
 CONTACTS = ("tread", "flange", "profile",)
-SOURCE_HASH = "6fd0ce69a87b9027112e9994441a1fc9c33bb3e5282731d59615e4f2f7f25000"
+#: the index each entry point passes to its kernel's compiled function, as an element of
+#: an array (an int64 at run time): with a literal index numba would compile the kernel
+#: again for each law
+LAW_INDEX = np.arange(2, dtype=np.int64)
+SOURCE_HASH = "db730339686e6f19a2c5e96d9cef67754a77c5b185df49837a9f3ec653a83446"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",
@@ -3531,94 +3537,94 @@ def djvdp_profile(x, p, v, out):
 @njit(cache=True)
 def residual_tread(x, p, out):
     """residual with tread contact (law 0)."""
-    _residual(x, p, 0, out)
+    _residual(x, p, LAW_INDEX[0], out)
 
 
 @njit(cache=True)
 def jacobian_tread(x, p, out):
     """jacobian with tread contact (law 0)."""
-    _jacobian(x, p, 0, out)
+    _jacobian(x, p, LAW_INDEX[0], out)
 
 
 @njit(cache=True)
 def beta_tread(x, p, out):
     """beta with tread contact (law 0)."""
-    _beta(x, p, 0, out)
+    _beta(x, p, LAW_INDEX[0], out)
 
 
 @njit(cache=True)
 def creep_norms_tread(x, p, out):
     """creep_norms with tread contact (law 0)."""
-    _creep_norms(x, p, 0, out)
+    _creep_norms(x, p, LAW_INDEX[0], out)
 
 
 @njit(cache=True)
 def B_tread(x, p, u, v, out):
     """B with tread contact (law 0)."""
-    _B(x, p, 0, u, v, out)
+    _B(x, p, LAW_INDEX[0], u, v, out)
 
 
 @njit(cache=True)
 def C_tread(x, p, u, v, w, out):
     """C with tread contact (law 0)."""
-    _C(x, p, 0, u, v, w, out)
+    _C(x, p, LAW_INDEX[0], u, v, w, out)
 
 
 @njit(cache=True)
 def dfdp_tread(x, p, out):
     """dfdp with tread contact (law 0)."""
-    _dfdp(x, p, 0, out)
+    _dfdp(x, p, LAW_INDEX[0], out)
 
 
 @njit(cache=True)
 def djvdp_tread(x, p, v, out):
     """djvdp with tread contact (law 0)."""
-    _djvdp(x, p, 0, v, out)
+    _djvdp(x, p, LAW_INDEX[0], v, out)
 
 
 @njit(cache=True)
 def residual_flange(x, p, out):
     """residual with flange contact (law 1)."""
-    _residual(x, p, 1, out)
+    _residual(x, p, LAW_INDEX[1], out)
 
 
 @njit(cache=True)
 def jacobian_flange(x, p, out):
     """jacobian with flange contact (law 1)."""
-    _jacobian(x, p, 1, out)
+    _jacobian(x, p, LAW_INDEX[1], out)
 
 
 @njit(cache=True)
 def beta_flange(x, p, out):
     """beta with flange contact (law 1)."""
-    _beta(x, p, 1, out)
+    _beta(x, p, LAW_INDEX[1], out)
 
 
 @njit(cache=True)
 def creep_norms_flange(x, p, out):
     """creep_norms with flange contact (law 1)."""
-    _creep_norms(x, p, 1, out)
+    _creep_norms(x, p, LAW_INDEX[1], out)
 
 
 @njit(cache=True)
 def B_flange(x, p, u, v, out):
     """B with flange contact (law 1)."""
-    _B(x, p, 1, u, v, out)
+    _B(x, p, LAW_INDEX[1], u, v, out)
 
 
 @njit(cache=True)
 def C_flange(x, p, u, v, w, out):
     """C with flange contact (law 1)."""
-    _C(x, p, 1, u, v, w, out)
+    _C(x, p, LAW_INDEX[1], u, v, w, out)
 
 
 @njit(cache=True)
 def dfdp_flange(x, p, out):
     """dfdp with flange contact (law 1)."""
-    _dfdp(x, p, 1, out)
+    _dfdp(x, p, LAW_INDEX[1], out)
 
 
 @njit(cache=True)
 def djvdp_flange(x, p, v, out):
     """djvdp with flange contact (law 1)."""
-    _djvdp(x, p, 1, v, out)
+    _djvdp(x, p, LAW_INDEX[1], v, out)
