@@ -82,8 +82,49 @@ def test_a_change_in_another_source_recompiles_the_code_it_went_into(copy, tmp_p
     iterations_now, compiles_now = _equilibrium(changed)
     assert iterations_now == 0  # converged at the start: the new tolerance is used
     assert {"newton", "margins"} <= compiles_now
-    # the generated kernels call nothing outside their module: they stay cached
+    # the generated kernels import nothing from newton.py: they stay cached
     assert not compiles_now & {"residual_tread", "jacobian_tread", "_residual", "_jacobian"}
+
+
+#: whether the 6-DOF linear model's residual on the profile law is finite without a table
+#: in p, and the functions numba compiled for it ("-" for none)
+PROFILE_RESIDUAL = """
+from numba.core import event
+compiles = []
+class L(event.Listener):
+    def on_start(self, ev): compiles.append(ev.data["dispatcher"].py_func.__qualname__)
+    def on_end(self, ev): pass
+event.register("numba:compile", L())
+import numpy as np
+from railhunt.model import kernels
+from railhunt.model.params import KMH, Parameters
+k = kernels.load(6, "linear", contact="profile")
+out = np.empty(k.n_states)
+k.residual(np.zeros(k.n_states), Parameters().vector(100 * KMH), out)
+print(bool(np.isfinite(out).all()), ",".join(compiles) or "-")
+"""
+
+
+def test_a_change_in_a_module_the_kernels_import_recompiles_them(copy, tmp_path):
+    """The profile law's kernels compile in the table reader of
+    railhunt/model/contactfn.py; numba's own check looks only at the generated module.
+    With railhunt's cache locators a changed contactfn.py recompiles them."""
+    cache = str(tmp_path / "cache")
+    first = _run(copy, ["-c", PROFILE_RESIDUAL], NUMBA_CACHE_DIR=cache)
+    assert first.returncode == 0, first.stderr
+    assert first.stdout.split()[0] == "False"  # no table in p: NaN
+    assert "residual_profile" in first.stdout
+    again = _run(copy, ["-c", PROFILE_RESIDUAL], NUMBA_CACHE_DIR=cache)
+    assert again.stdout.split() == ["False", "-"]  # loaded from the cache
+    reader = copy / "railhunt" / "model" / "contactfn.py"
+    text = reader.read_text()
+    marker = "return np.nan  # no table in p"
+    assert marker in text
+    reader.write_text(text.replace(marker, "return 0.0  # no table in p"))
+    changed = _run(copy, ["-c", PROFILE_RESIDUAL], NUMBA_CACHE_DIR=cache)
+    assert changed.returncode == 0, changed.stderr
+    finite, compiled = changed.stdout.split()
+    assert finite == "True" and "residual_profile" in compiled.split(",")
 
 
 def _equilibrium(run: subprocess.CompletedProcess) -> tuple[int, set[str]]:

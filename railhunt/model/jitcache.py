@@ -13,8 +13,10 @@ files only; every other file keeps numba's defaults):
 - **stale code**: the stamp of a cached function of ``railhunt/`` is its file's
   content hash together with a hash of every railhunt source with compiled code and of
   the railhunt modules those import names from (:func:`compiled_sources`); a change to
-  any of them recompiles the algorithms. The generated kernels are self-contained
-  (they call nothing outside their module), so their own file's hash is their stamp.
+  any of them recompiles the algorithms. A generated module's stamp is its file's
+  together with a hash of the railhunt modules it imports names from (the profile law's
+  table reader, :mod:`railhunt.model.contactfn`, is compiled into its kernels), and
+  nothing else: a change to the algorithms leaves the kernels cached.
 - **where**: ``NUMBA_CACHE_DIR`` if set and writable, else ``__pycache__`` beside the
   sources, else numba's user-wide cache folder (a read-only checkout), else, with one
   warning line on stderr, a temporary folder removed at exit: the code is then
@@ -97,14 +99,34 @@ def compiled_sources() -> tuple[Path, ...]:
     return tuple(sorted(found))
 
 
-@lru_cache(maxsize=1)
-def group_hash() -> str:
-    """One hash of :func:`compiled_sources` (names and contents)."""
+def _hash(files) -> str:
+    """One hash of railhunt ``files`` (names and contents)."""
     h = hashlib.sha256()
-    for f in compiled_sources():
+    for f in files:
         h.update(f.relative_to(PACKAGE_DIR).as_posix().encode() + b"\0")
         h.update(f.read_bytes() + b"\0")
     return h.hexdigest()
+
+
+@lru_cache(maxsize=1)
+def group_hash() -> str:
+    """One hash of :func:`compiled_sources` (names and contents)."""
+    return _hash(compiled_sources())
+
+
+@lru_cache(maxsize=None)
+def imports_hash(py_file: str) -> str:
+    """One hash of the railhunt modules ``py_file`` (a generated module) imports names
+    from, and of those their own railhunt imports name (compiled into its kernels)."""
+    found: set[Path] = set()
+    todo = [Path(py_file)]
+    while todo:
+        for module, names in _IMPORTS.findall(todo.pop().read_text(encoding="utf-8")):
+            targets = [module] + [f"{module}.{n}" for n in re.findall(r"\w+", names)]
+            new = {t for t in map(_module_file, targets) if t is not None} - found
+            found |= new
+            todo += sorted(new)
+    return _hash(sorted(found))
 
 
 def ours(py_file) -> bool:
@@ -124,9 +146,10 @@ class _Railhunt:
 
     def get_source_stamp(self):
         own = super().get_source_stamp()
-        if _within(Path(self._railhunt_file).resolve(), PACKAGE_DIR):
+        path = Path(self._railhunt_file).resolve()
+        if _within(path, PACKAGE_DIR):
             return own, group_hash()
-        return own
+        return own, imports_hash(str(path))
 
     def __init__(self, py_func, py_file):
         super().__init__(py_func, py_file)
