@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from derivation.symbols import PARAM, TRUCKS, WHEELSETS, q, qd
+from railhunt.model import creepfn
 
 P = PARAM
 mw, mt, mc = P["mw"], P["mt"], P["mc"]
@@ -274,11 +275,12 @@ POLACH_EQ = "polach"
 kA, kS, mu_ratio, mu_decay = P["kA"], P["kS"], P["mu_ratio"], P["mu_decay"]
 #: below z = (kS eps)^2 = this, H(z) = arctan(sqrt(z))/sqrt(z) and its derivatives are
 #: summed as their series: the closed form is 0/0 at z = 0, and its n-th derivative
-#: loses about z^-n of round-off near it (1e-12 relative for the third at the switch)
-POLACH_SERIES_BELOW = sp.Rational(1, 20)
+#: loses about z^-n of round-off near it (1e-12 relative for the third at the switch);
+#: the kernels' run-time function (railhunt.model.creepfn) makes the same switch
+POLACH_SERIES_BELOW = sp.nsimplify(creepfn.SERIES_BELOW)
 #: terms of H's series kept (z^0 .. z^(N-1)): the first one left out is below 1e-17 of
 #: the third derivative at the switch
-POLACH_SERIES_TERMS = 16
+POLACH_SERIES_TERMS = creepfn.SERIES_TERMS
 
 
 def atan_ratio(n: int, z: sp.Expr) -> sp.Expr:
@@ -291,6 +293,26 @@ def atan_ratio(n: int, z: sp.Expr) -> sp.Expr:
     closed = sp.diff(sp.atan(sp.sqrt(x)) / sp.sqrt(x), x, n)
     return sp.Piecewise((sp.horner(series, x).xreplace({x: z}), z < POLACH_SERIES_BELOW),
                         (closed.xreplace({x: z}), True))
+
+
+class AtanRatio(sp.Function):
+    """``AtanRatio(n, z)``: the n-th derivative of ``H(z) = arctan(sqrt(z)) / sqrt(z)``
+    as the kernels take it, from one run-time function (printed as a call of
+    ``railhunt.model.creepfn.atan_ratio``); :func:`atan_ratio` is its symbolic form
+    (:meth:`explicit`), with the same switch to the series."""
+
+    nargs = 2
+    is_real = True
+
+    def fdiff(self, argindex=2):
+        if argindex != 2:
+            raise sp.ArgumentIndexError(self, argindex)
+        n, z = self.args
+        return AtanRatio(n + 1, z)
+
+    def explicit(self) -> sp.Expr:
+        n, z = self.args
+        return atan_ratio(int(n), z)
 
 
 def polach_factor(s: sp.Expr, k_adhesion: sp.Expr = kA, k_slip: sp.Expr = kS) -> sp.Expr:

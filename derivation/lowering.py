@@ -63,6 +63,10 @@ class KernelPrinter(PythonCodePrinter):
         k, n, y = expr.args
         return f"contact_function(p, {TABLE_BASE}, {int(k)}, {int(n)}, {self._print(y)})"
 
+    def _print_AtanRatio(self, expr):
+        n, z = expr.args
+        return f"atan_ratio({int(n)}, {self._print(z)})"
+
     def _print_Rational(self, expr):
         return repr(float(expr))
 

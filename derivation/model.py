@@ -321,11 +321,13 @@ class ModelDescription:
         return tuple(p.name for p in self.params)
 
     def expanded(self, exprs) -> list[sp.Expr]:
-        """``exprs`` with every intermediate substituted (states and parameters only)."""
+        """``exprs`` with every intermediate substituted (states and parameters only;
+        the run-time function of Polach's law by its symbolic form)."""
         out = list(exprs)
         for item in reversed(self.intermediates):
             out = [e.xreplace({item.symbol: item.expr}) for e in out]
-        return out
+        return [e.replace(lambda a: isinstance(a, F.AtanRatio), lambda a: a.explicit())
+                for e in out]
 
 
 def _roll_correction(i: int) -> sp.Expr:
@@ -526,8 +528,9 @@ def _polach_intermediates(i: int, j: int, contact: str | None = "tread") -> list
 
 def _atan_ratio_chain(z: sp.Symbol, tag: str) -> list[Intermediate]:
     """``H(z) = arctan(sqrt(z)) / sqrt(z)`` and its first three derivatives in ``z``
-    (:func:`derivation.forces.atan_ratio`), as ``h0_<tag> .. h3_<tag>`` with the rule
-    ``d h_n / dz = h_(n+1)``, so the lowering never differentiates their branches.
+    (:class:`derivation.forces.AtanRatio`: calls of one run-time function, whose
+    symbolic form is :func:`derivation.forces.atan_ratio`), as ``h0_<tag> .. h3_<tag>``
+    with the rule ``d h_n / dz = h_(n+1)``, so the lowering never differentiates them.
 
     The kernels need at most the third derivative (the trilinear form C); the fourth is
     named ``h4_<tag>_not_formed`` and defined nowhere: a kernel that needed it would fail
@@ -535,7 +538,7 @@ def _atan_ratio_chain(z: sp.Symbol, tag: str) -> list[Intermediate]:
     """
     names = [sp.Symbol(f"h{n}_{tag}", real=True) for n in range(4)]
     names.append(sp.Symbol(f"h4_{tag}_not_formed", real=True))
-    return [Intermediate(names[n], F.atan_ratio(n, z), F.POLACH_EQ,
+    return [Intermediate(names[n], F.AtanRatio(sp.Integer(n), z), F.POLACH_EQ,
                          partials=((z, names[n + 1]),)) for n in range(4)]
 
 

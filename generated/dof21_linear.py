@@ -183,7 +183,7 @@ CONTACTS = ("tread", "flange", "profile",)
 #: an array (an int64 at run time): with a literal index numba would compile the kernel
 #: again for each law
 LAW_INDEX = np.arange(2, dtype=np.int64)
-SOURCE_HASH = "db730339686e6f19a2c5e96d9cef67754a77c5b185df49837a9f3ec653a83446"
+SOURCE_HASH = "2907a955cb9d36baad247aa5d92d7eea34fd0cf2b4b9ce7c58107b0a77058951"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",

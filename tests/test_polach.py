@@ -15,11 +15,18 @@ import mpmath
 import numpy as np
 import pytest
 import sympy as sp
-from helpers import default_params, fd_jacobian, jacobian_mismatch, random_params, random_state
+from helpers import (
+    default_params,
+    fd_jacobian,
+    jacobian_mismatch,
+    random_params,
+    random_state,
+)
 
 from derivation import audit, units
 from derivation import forces as F
 from derivation.forces import LIBRARY, resolve, sym
+from derivation.lowering import print_expr
 from derivation.model import (
     _wheelset_motions,
     alpha_symbol,
@@ -29,7 +36,7 @@ from derivation.model import (
 from derivation.symbols import TRUCKS, WHEELSETS
 from railhunt import critical, sweep
 from railhunt.linear.search import critical_speed
-from railhunt.model import kernels
+from railhunt.model import creepfn, kernels
 from railhunt.model.params import FRICTION_PRESETS, ParameterError, Parameters, build
 
 WHEELSET_KEYS = [(i, j) for i in TRUCKS for j in WHEELSETS]
@@ -80,14 +87,26 @@ def _H_reference(n: int, z: float) -> float:
 
 @pytest.mark.parametrize("n", [0, 1, 2, 3])
 def test_atan_ratio_is_accurate_on_both_sides_of_the_switch(n):
+    """The symbolic H^(n) of the derivation and the kernels' compiled function of it
+    (railhunt.model.creepfn), against 40-digit differentiation."""
     z = sp.Symbol("z", nonnegative=True)
-    f = sp.lambdify(z, F.atan_ratio(n, z), modules="math")
+    symbolic = sp.lambdify(z, F.atan_ratio(n, z), modules="math")
     switch = float(F.POLACH_SERIES_BELOW)
+    assert switch == creepfn.SERIES_BELOW
     for value in (0.0, 1e-9, 1e-3, 0.02, switch * (1 - 1e-12), switch, switch * 1.001,
                   0.3, 2.0, 50.0, 1e4):
         ref = _H_reference(n, value)
-        assert f(value) == pytest.approx(ref, rel=1e-11, abs=1e-300), value
-        assert math.isfinite(f(value))
+        for f in (symbolic, lambda v: creepfn.atan_ratio(n, v)):
+            assert f(value) == pytest.approx(ref, rel=1e-11, abs=1e-300), value
+            assert math.isfinite(f(value))
+
+
+def test_atan_ratio_is_printed_as_a_call_and_differentiated_by_its_index():
+    z = sp.Symbol("z", nonnegative=True)
+    h = F.AtanRatio(sp.Integer(1), z)
+    assert sp.diff(h, z) == F.AtanRatio(sp.Integer(2), z)
+    assert print_expr(h) == "atan_ratio(1, z)"
+    assert h.explicit() == F.atan_ratio(1, z)
 
 
 def test_polach_factor_limits():
