@@ -9,6 +9,8 @@ the kernels' function types for compiled code, and the checks of model options.
 - :mod:`~railhunt.model.forms`: the complex directional forms B and C.
 - :mod:`~railhunt.model.inputs`: the API's model options and speed range, checked.
 - :mod:`~railhunt.model.sourcehash`: the hash of derivation/ (standard library only).
+- :mod:`~railhunt.model.contactfn`, :mod:`~railhunt.model.creepfn`: the compiled
+  functions the generated kernels call (the profile table, Polach's ``H(z)``).
 
 Imports nothing above it; importing this package loads nothing.
 """
