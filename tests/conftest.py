@@ -6,8 +6,19 @@ parametrised tests of the kernels do) is grouped with every other test of that m
 whatever its file, so one worker compiles the model (the workers share numba's cache
 on disk, and a model compiled by two workers at once would cost twice); every other
 test is grouped with the tests of its file, so tests that share a fixture or a resource
-of their module never run at the same time. Without xdist the markers do nothing."""
+of their module never run at the same time. Without xdist the markers do nothing.
 
+Each test and each fixture function runs above a frame that holds a large chunk of
+CPython's frame stack (:func:`_reserved`): CPython 3.11 maps a 16 KiB chunk for the
+frames beyond the current one and unmaps it as soon as the frame at its base returns,
+so a loop that calls across a chunk's boundary maps and unmaps one on every call
+(CPython gh-142183, fixed in 3.13). Under pytest's frames numba's compiles did so:
+790,000 pairs of mmap and munmap to compile one 14-DOF model's kernels, a third of the
+kernel tests' CPU time spent in the operating system.
+"""
+
+import functools
+import inspect
 import re
 import sys
 from pathlib import Path
@@ -25,3 +36,45 @@ def pytest_collection_modifyitems(config, items):
         group = (f"dof{found[1]}_{found[2]}{'_consistent' if found[3] else ''}" if found
                  else item.nodeid.partition("::")[0])
         item.add_marker(pytest.mark.xdist_group(group))
+
+
+#: frame-stack slots the reserving frame takes: 131,100 of 8 bytes make CPython allocate
+#: it a chunk of 2 MiB (the size doubles from 16 KiB), with about 1 MiB left above it
+_RESERVED_SLOTS = 131_100
+_namespace: dict = {}
+exec(compile("def _reserve(call):\n    if False:\n        "
+             + " = ".join(f"v{i}" for i in range(_RESERVED_SLOTS)) + " = None\n"
+             "    return call()\n", "<frame-stack reserve>", "exec"), _namespace)
+_reserve = _namespace["_reserve"]
+
+
+def _reserved(function):
+    """``function`` called above the reserving frame (a generator function as it is:
+    its body runs where pytest resumes it)."""
+    if inspect.isgeneratorfunction(function) or inspect.iscoroutinefunction(function):
+        return function
+
+    @functools.wraps(function)
+    def call(*args, **kwargs):
+        return _reserve(lambda: function(*args, **kwargs))
+    return call
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_pyfunc_call(pyfuncitem):
+    original = pyfuncitem.obj
+    pyfuncitem.obj = _reserved(original)
+    try:
+        return (yield)
+    finally:
+        pyfuncitem.obj = original
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_fixture_setup(fixturedef, request):
+    original = fixturedef.func
+    fixturedef.func = _reserved(original)
+    try:
+        return (yield)
+    finally:
+        fixturedef.func = original
