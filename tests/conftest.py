@@ -17,6 +17,7 @@ so a loop that calls across a chunk's boundary maps and unmaps one on every call
 kernel tests' CPU time spent in the operating system.
 """
 
+import contextlib
 import functools
 import inspect
 import re
@@ -60,21 +61,24 @@ def _reserved(function):
     return call
 
 
+@contextlib.contextmanager
+def _reserving(owner, name: str):
+    """``owner.name`` (the function pytest is about to call) reserved while it runs."""
+    original = getattr(owner, name)
+    setattr(owner, name, _reserved(original))
+    try:
+        yield
+    finally:
+        setattr(owner, name, original)
+
+
 @pytest.hookimpl(wrapper=True)
 def pytest_pyfunc_call(pyfuncitem):
-    original = pyfuncitem.obj
-    pyfuncitem.obj = _reserved(original)
-    try:
+    with _reserving(pyfuncitem, "obj"):
         return (yield)
-    finally:
-        pyfuncitem.obj = original
 
 
 @pytest.hookimpl(wrapper=True)
 def pytest_fixture_setup(fixturedef, request):
-    original = fixturedef.func
-    fixturedef.func = _reserved(original)
-    try:
+    with _reserving(fixturedef, "func"):
         return (yield)
-    finally:
-        fixturedef.func = original

@@ -24,16 +24,19 @@ from railhunt.studies import warmup
 
 REPO = Path(__file__).resolve().parents[1]
 NOTICE = compilenotice.NOTICE
-#: prints the Newton iterations of the 6-DOF linear equilibrium at 100 km/h and the
-#: functions numba compiled for it and for the march's compiled scan (comma-separated;
-#: "-" for none)
-EQUILIBRIUM = """
+#: the start of a child's script: the names of the functions numba compiles, in compiles
+LISTEN = """
 from numba.core import event
 compiles = []
 class L(event.Listener):
     def on_start(self, ev): compiles.append(ev.data["dispatcher"].py_func.__qualname__)
     def on_end(self, ev): pass
 event.register("numba:compile", L())
+"""
+#: prints the Newton iterations of the 6-DOF linear equilibrium at 100 km/h and the
+#: functions numba compiled for it and for the march's compiled scan (comma-separated;
+#: "-" for none)
+EQUILIBRIUM = LISTEN + """
 from railhunt.model import kernels
 from railhunt.linear import march
 from railhunt.linear.analysis import Workspace, equilibrium
@@ -88,13 +91,7 @@ def test_a_change_in_another_source_recompiles_the_code_it_went_into(copy, tmp_p
 
 #: whether the 6-DOF linear model's residual on the profile law is finite without a table
 #: in p, and the functions numba compiled for it ("-" for none)
-PROFILE_RESIDUAL = """
-from numba.core import event
-compiles = []
-class L(event.Listener):
-    def on_start(self, ev): compiles.append(ev.data["dispatcher"].py_func.__qualname__)
-    def on_end(self, ev): pass
-event.register("numba:compile", L())
+PROFILE_RESIDUAL = LISTEN + """
 import numpy as np
 from railhunt.model import kernels
 from railhunt.model.params import KMH, Parameters
