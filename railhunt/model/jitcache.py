@@ -93,10 +93,18 @@ def compiled_sources() -> tuple[Path, ...]:
     files = [f for f in sorted(PACKAGE_DIR.rglob("*.py")) if "__pycache__" not in f.parts]
     found = {f for f in files if _defines_compiled(f.read_text(encoding="utf-8"))}
     for f in sorted(found):
-        for module, names in _IMPORTS.findall(f.read_text(encoding="utf-8")):
-            targets = [module] + [f"{module}.{n}" for n in re.findall(r"\w+", names)]
-            found.update(t for t in map(_module_file, targets) if t is not None)
+        found |= _imported(f)
     return tuple(sorted(found))
+
+
+def _imported(source: Path) -> set[Path]:
+    """The railhunt files ``source`` imports names from (a module, or the module a name
+    of ``from railhunt.x import name`` is)."""
+    found: set[Path] = set()
+    for module, names in _IMPORTS.findall(source.read_text(encoding="utf-8")):
+        targets = [module] + [f"{module}.{n}" for n in re.findall(r"\w+", names)]
+        found.update(t for t in map(_module_file, targets) if t is not None)
+    return found
 
 
 def _hash(files) -> str:
@@ -121,11 +129,9 @@ def imports_hash(py_file: str) -> str:
     found: set[Path] = set()
     todo = [Path(py_file)]
     while todo:
-        for module, names in _IMPORTS.findall(todo.pop().read_text(encoding="utf-8")):
-            targets = [module] + [f"{module}.{n}" for n in re.findall(r"\w+", names)]
-            new = {t for t in map(_module_file, targets) if t is not None} - found
-            found |= new
-            todo += sorted(new)
+        new = _imported(todo.pop()) - found
+        found |= new
+        todo += sorted(new)
     return _hash(sorted(found))
 
 
