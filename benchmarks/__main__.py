@@ -22,7 +22,14 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.bifurcation import bench_bifurcation
-from benchmarks.common import REPO, alternating_us, machine, python_output, run_python
+from benchmarks.common import (
+    REPO,
+    alternating_us,
+    machine,
+    numba_cache,
+    python_output,
+    run_python,
+)
 from benchmarks.contact import bench_contact
 from benchmarks.distributed import bench_distributed
 from benchmarks.figures_nonlinear import bench_figures_nonlinear
@@ -91,8 +98,7 @@ def bench_compile(rep: Report, quick: bool) -> None:
     from railhunt.model.kernels import CREEPS, DOFS
     models = [(6, "linear")] if quick else [(d, c) for d in DOFS for c in CREEPS]
     base = run_python("import numba, numpy, railhunt.model.kernels")
-    with tempfile.TemporaryDirectory() as cache:
-        env = {"NUMBA_CACHE_DIR": cache}
+    with numba_cache(quick) as env:
         for dof, creep in models:
             code = _LOAD.format(dof=dof, creep=creep)
             cold = run_python(code, env) - base
@@ -205,11 +211,12 @@ def bench_sweep(rep: Report, quick: bool) -> None:
 
         cache = Path(tmp) / "numba-cache"
         cache.mkdir()
-        env = {"NUMBA_CACHE_DIR": str(cache)}  # cold first, then warm from the same cache
+        # cold first, then warm from the same cache (--quick: numba's cache as it is)
+        env = {} if quick else {"NUMBA_CACHE_DIR": str(cache)}
         cold = run(1, env)
         rep.add("sweep_default_cold_s", cold, "s",
                 f"{points} points, --jobs 1 (compiled on every core), empty numba cache "
-                "(target <= 40)")
+                "(target <= 40)" if not quick else "--quick: numba's cache as it is")
         for jobs in (1, 2):
             t = run(jobs, env)
             rep.add(f"sweep_default_warm_jobs{jobs}_s", t, "s", f"{points} points"

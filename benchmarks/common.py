@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import platform
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from importlib.metadata import version
 from pathlib import Path
@@ -26,6 +28,19 @@ def alternating_us(fns: dict, calls: dict, repeats: int = 7) -> dict:
                 fn()
             samples[name].append((time.perf_counter() - t) / n * 1e6)
     return {name: statistics.median(s) for name, s in samples.items()}
+
+
+@contextlib.contextmanager
+def numba_cache(quick: bool):
+    """The environment of a cold compile: an empty numba cache folder of its own, removed
+    after. With ``quick`` (the smoke run the test suite makes) numba's cache as it is:
+    the harness and its code paths run, and the compiles are not paid again beside the
+    suite's (the "cold" values of a quick run are then loads, where the cache is warm)."""
+    if quick:
+        yield {}
+        return
+    with tempfile.TemporaryDirectory() as cache:
+        yield {"NUMBA_CACHE_DIR": cache}
 
 
 def run_python(code: str, env_extra: dict | None = None) -> float:

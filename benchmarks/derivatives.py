@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import json
-import tempfile
 
 import numpy as np
 
-from benchmarks.common import REPO, alternating_us, run_python
+from benchmarks.common import REPO, alternating_us, numba_cache, run_python
 
 KERNELS = ("B", "C", "dfdp", "djvdp")
 
@@ -27,8 +26,7 @@ def bench_derivatives(rep, quick: bool) -> None:
         "operations"]
     for kind in KERNELS:
         rep.add(f"ops_{name}_{kind}", ops[kind], "operations")
-    with tempfile.TemporaryDirectory() as cache:
-        env = {"NUMBA_CACHE_DIR": cache}
+    with numba_cache(quick) as env:
         base = run_python(_SETUP.format(dof=dof), env)
         for kind in KERNELS[:1] if quick else KERNELS:
             cold = run_python(_SETUP.format(dof=dof) + _CALL[kind], env) - base

@@ -5,10 +5,9 @@ cold compile of the kernels (target: no more than the heuristic model's)."""
 from __future__ import annotations
 
 import statistics
-import tempfile
 import time
 
-from benchmarks.common import run_python
+from benchmarks.common import numba_cache, run_python
 
 #: the kernels a critical-speed search compiles (residual, Jacobian, beta), then the
 #: forms of its Hopf points (B, C)
@@ -45,9 +44,9 @@ def bench_polach(rep, quick: bool) -> None:
     for what, extra in (("search", ""),) + (() if quick else (("forms", _FORMS),)):
         cold = {}
         for creep in ("nonlinear", "polach"):
-            with tempfile.TemporaryDirectory() as cache:
+            with numba_cache(quick) as env:
                 cold[creep] = run_python(_KERNELS.format(dof=dof, creep=creep) + extra,
-                                         {"NUMBA_CACHE_DIR": cache}) - base
+                                         env) - base
         kernels = "residual, jacobian, beta" + (", B, C" if extra else "")
         rep.add(f"compile_cold_{what}_dof{dof}_heuristic_s", cold["nonlinear"], "s", kernels)
         rep.add(f"compile_cold_{what}_dof{dof}_polach_s", cold["polach"], "s", kernels)

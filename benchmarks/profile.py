@@ -8,10 +8,9 @@ function shared by every model), and the 20-DOF profile bifurcation diagram, war
 from __future__ import annotations
 
 import statistics
-import tempfile
 import time
 
-from benchmarks.common import run_python
+from benchmarks.common import numba_cache, run_python
 
 #: a search's kernels (residual, Jacobian, beta) and the Hopf forms (B, C) of one law
 _KERNELS = (
@@ -69,9 +68,8 @@ def bench_profile(rep, quick: bool) -> None:
     base = run_python("import numba, numpy, railhunt.model.kernels, railhunt.wheelrail.vehicle")
     cold = {}
     for contact in ("tread", "profile"):
-        with tempfile.TemporaryDirectory() as cache:
-            cold[contact] = run_python(_KERNELS.format(dof=dof, contact=contact),
-                                       {"NUMBA_CACHE_DIR": cache}) - base
+        with numba_cache(quick) as env:
+            cold[contact] = run_python(_KERNELS.format(dof=dof, contact=contact), env) - base
         rep.add(f"compile_cold_dof{dof}_{contact}_s", cold[contact], "s",
                 "residual, jacobian, beta, B, C of one law (and the table for both)")
     rep.add(f"compile_cold_dof{dof}_profile_over_tread", cold["profile"] / cold["tread"], "x",
