@@ -5,6 +5,7 @@ signals, and :func:`descendants` and :func:`alive`, the processes below one."""
 
 from __future__ import annotations
 
+import importlib
 import os
 import signal
 import subprocess
@@ -114,6 +115,23 @@ def for_contact(p: np.ndarray, contact: str) -> np.ndarray:
     if contact != "profile":
         return p
     return np.concatenate([p[:-1], profile_table(), p[-1:]])
+
+
+def interpreted(k: kernels.Kernels, kind: str):
+    """The ``kind`` kernel of ``k`` (same calling convention) with its generated source run
+    by Python, not compiled: numba's ``py_func`` of the function that holds its
+    expressions (``_<kind>`` called with the law's index; ``<kind>_profile`` for the
+    profile law, whose contact functions stay compiled). The same code as the compiled
+    kernel, checked against it where both run, without the compile (10-20 s per heavy
+    kernel of a 14 to 21-DOF model)."""
+    module = importlib.import_module(f"generated.{k.name}")
+    if k.contact == "profile":
+        return getattr(module, f"{kind}_profile").py_func
+    shared, law = getattr(module, f"_{kind}").py_func, module.CONTACTS.index(k.contact)
+
+    def kernel(x, p, *rest):
+        return shared(x, p, law, *rest)
+    return kernel
 
 
 def random_params(rng: np.random.Generator, tangent: bool = False,

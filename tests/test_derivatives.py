@@ -28,6 +28,7 @@ import pytest
 from helpers import (
     default_params,
     for_contact,
+    interpreted,
     jacobian_mismatch,
     random_params,
     random_state,
@@ -52,6 +53,14 @@ LAW_IDS = [f"{kernels.module_name(d, c, e)}-{contact}" for d, c, e, contact in L
 #: size, and dfdp and djvdp are the heaviest kernels to compile)
 PARAM_LAWS = [m for m in LAWS if m[3] == "tread" or m[0] == 6]
 PARAM_LAW_IDS = [f"{kernels.module_name(d, c, e)}-{contact}" for d, c, e, contact in PARAM_LAWS]
+#: the models whose dfdp and djvdp are checked compiled: the 6-DOF ones and the paper's
+#: 14 and 20-DOF models, which the Hopf curve's continuation compiles in any run of the
+#: suite (tests/test_hopfcurve.py). The others' (the consistent set's and the 21-DOF
+#: model's) are checked on their generated source run by Python (helpers.interpreted),
+#: the same expressions without 10-35 s of compiling per model;
+#: test_interpreted_kernels_are_the_compiled_ones checks that the two agree.
+COMPILED_PARAM = {m for m in MODELS if m[0] == 6} | {
+    (d, c, "paper") for d in (14, 20) for c in ("linear", "nonlinear")}
 N_POINTS = 50
 H_STATE = 1e-5
 H_PARAM = 1e-5
@@ -174,15 +183,23 @@ def param_mismatch(D: np.ndarray, D_ref: np.ndarray, p: np.ndarray) -> float:
     return jacobian_mismatch(D * s, D_ref * s)
 
 
+def param_kernel(k, kind: str):
+    """``k.dfdp`` or ``k.djvdp`` (``kind``): compiled for the models of COMPILED_PARAM,
+    else interpreted."""
+    if (k.dof, k.creep, k.equations) in COMPILED_PARAM:
+        return getattr(k, kind)
+    return interpreted(k, kind)
+
+
 def dfdp_error(k, x, p, dfdp=None) -> float:
     D = np.empty((k.n_states, len(k.param_names)))
-    (dfdp or k.dfdp)(x, p, D)
+    (dfdp or param_kernel(k, "dfdp"))(x, p, D)
     return param_mismatch(D, fd_in_params(lambda q: f_of(k, x, q), p, D.shape[1]), p)
 
 
 def djvdp_error(k, x, p, v, djvdp=None) -> float:
     D = np.empty((k.n_states, len(k.param_names)))
-    (djvdp or k.djvdp)(x, p, v, D)
+    (djvdp or param_kernel(k, "djvdp"))(x, p, v, D)
     return param_mismatch(D, fd_in_params(lambda q: Jv_of(k, x, q, v), p, D.shape[1]), p)
 
 
@@ -339,10 +356,37 @@ def test_derivatives_finite_where_creep_forces_vanish(dof, creep, equations, con
     D = np.empty((k.n_states, len(k.param_names)))
     assert np.isfinite(B_of(k, x, p, u, v)).all()
     assert np.isfinite(C_of(k, x, p, u, v, w)).all()
-    k.dfdp(x, p, D)
+    param_kernel(k, "dfdp")(x, p, D)
     assert np.isfinite(D).all()
-    k.djvdp(x, p, v, D)
+    param_kernel(k, "djvdp")(x, p, v, D)
     assert np.isfinite(D).all()
+
+
+#: where both run: every law of the 6-DOF models and both conical laws of the 20-DOF one
+BOTH_RUN = [m for m in LAWS if m[0] == 6] + [(20, "nonlinear", "paper", c)
+                                             for c in ("tread", "flange")]
+
+
+@pytest.mark.parametrize("dof,creep,equations,contact", BOTH_RUN,
+                         ids=[f"{kernels.module_name(*m[:3])}-{m[3]}" for m in BOTH_RUN])
+def test_interpreted_kernels_are_the_compiled_ones(dof, creep, equations, contact):
+    """The generated source run by Python gives the compiled kernel's values (to rounding:
+    no fast-math, so the same operations in the same order), for every kernel: what makes
+    the interpreted checks of the parameter derivatives checks of the kernels."""
+    k = kernels.load(dof, creep, equations, contact)
+    n, n_p = k.n_states, len(k.param_names)
+    shapes = {"residual": (n,), "jacobian": (n, n), "beta": (len(k.creep_names),),
+              "creep_norms": (len(k.norm_names),), "B": (n,), "C": (n,),
+              "dfdp": (n, n_p), "djvdp": (n, n_p)}
+    for x, p, u, v, w in points(dof, creep, equations)[:5]:
+        p = for_contact(p, contact)
+        directions = {"B": (u, v), "C": (u, v, w), "djvdp": (v,)}
+        for kind in kernels.KINDS:
+            args = (x, p, *directions.get(kind, ()))
+            got, ref = np.full(shapes[kind], np.nan), np.full(shapes[kind], np.nan)
+            interpreted(k, kind)(*args, got)
+            getattr(k, kind)(*args, ref)
+            assert np.isfinite(ref).all() and mismatch(got, ref) < 1e-13, kind
 
 
 def _tensor(kernel, x, p, n, order, shape):
