@@ -5,8 +5,11 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import filecmp
+import hashlib
+import platform
 import shutil
 import subprocess
+from importlib import metadata
 
 import mpmath
 import numpy as np
@@ -20,7 +23,7 @@ from derivation.codegen import generate
 from derivation.lowering import UnknownSymbolError, lower
 from derivation.model import CONTACTS, CREEPS, DOFS, EQUATIONS, build_model
 from railhunt.model import kernels
-from railhunt.model.sourcehash import GENERATED_DIR
+from railhunt.model.sourcehash import GENERATED_DIR, REPO_ROOT, derivation_sources
 
 pytestmark = pytest.mark.derivation
 #: every model with the paper's tread contact, and the 6-DOF models with every other
@@ -157,13 +160,49 @@ def test_bad_latex_arguments_exit_2():
     assert derivation_main(["latex", "--creep", "quadratic"]) == 2
 
 
-def test_generated_is_up_to_date(tmp_path):
-    """Regenerate into a temporary folder and compare byte for byte."""
+#: where pytest's cache keeps the inputs of the last regeneration that matched
+REGENERATED = "railhunt/regenerated-inputs"
+
+
+def _committed() -> list[str]:
+    """The files of generated/ that the generator writes."""
+    return sorted(p.name for p in GENERATED_DIR.iterdir()
+                  if p.is_file() and p.suffix in (".py", ".json", ".tex")
+                  and not p.name.startswith("audit."))  # written by the audit
+
+
+def _regeneration_inputs() -> str:
+    """A hash of everything the regeneration's outcome depends on: the derivation's
+    sources and templates, every railhunt module (the derivation reads constants from
+    some), the committed files it is compared with, and the versions of Python and of
+    the libraries that derive and write the code."""
+    h = hashlib.sha256()
+    files = (derivation_sources() + sorted((REPO_ROOT / "railhunt").rglob("*.py"))
+             + [GENERATED_DIR / name for name in _committed()])
+    for path in files:
+        h.update(path.relative_to(REPO_ROOT).as_posix().encode() + b"\0" + path.read_bytes())
+    versions = [platform.python_version()] + [metadata.version(d) for d in
+                                              ("sympy", "mpmath", "jinja2", "numpy")]
+    h.update(" ".join(versions).encode())
+    return h.hexdigest()
+
+
+def test_generated_is_up_to_date(tmp_path, request):
+    """Regenerate into a temporary folder and compare byte for byte.
+
+    The regeneration takes two minutes of both cores. A run that regenerated from the
+    same inputs (:func:`_regeneration_inputs`) and found generated/ equal records them
+    in pytest's cache, and a later run with the same inputs says so and skips it: any
+    change to them (a source, a committed file, a version) regenerates. A fresh clone
+    has no cache; ``pytest --cache-clear`` (or ``-p no:cacheprovider``) regenerates."""
+    cache = getattr(request.config, "cache", None)
+    inputs = _regeneration_inputs()
+    if cache is not None and cache.get(REGENERATED, None) == inputs:
+        pytest.skip(f"generated/ was regenerated from these inputs ({inputs[:12]}) and "
+                    "equal in an earlier run; --cache-clear regenerates")
     generate(tmp_path, log=lambda *_: None)
     fresh = sorted(p.name for p in tmp_path.iterdir())
-    committed = sorted(p.name for p in GENERATED_DIR.iterdir()
-                       if p.is_file() and p.suffix in (".py", ".json", ".tex")
-                       and not p.name.startswith("audit."))  # written by the audit
+    committed = _committed()
     assert fresh == committed, "generated/ has other files than the generator writes: " \
         "run `make generate`"
     stale = []
@@ -175,6 +214,8 @@ def test_generated_is_up_to_date(tmp_path):
                 f"generated/{name}", f"regenerated/{name}", lineterm="", n=1)
             stale.append("\n".join(list(diff)[:40]))
     assert not stale, "generated/ is out of date: run `make generate`\n" + "\n".join(stale)
+    if cache is not None and _regeneration_inputs() == inputs:  # unchanged while it ran
+        cache.set(REGENERATED, inputs)
 
 
 @pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex is not installed")
