@@ -43,6 +43,9 @@ MODELS = [(d, c, e, contact) for e in EQUATIONS for d in DOFS for c in CREEPS
           if contact != "profile"
           and (contact == "tread" or d == 6) and (c != "polach" or (d, e) == (6, "paper"))]
 N_POINTS = 50
+#: points of the Jacobian check against 40-digit differences (Polach's law), each 2n
+#: evaluations of the symbolic residual in mpmath (half a second a point)
+N_POINTS_40_DIGITS = 20
 
 
 @pytest.fixture(scope="module", params=MODELS, ids=lambda m: f"dof{m[0]}_{m[1]}_{m[2]}_{m[3]}")
@@ -112,7 +115,7 @@ def test_jacobian_matches_symbolic_differentiation(symbolic):
     _, k, _, J, _ = symbolic
     rng = np.random.default_rng(7)
     out = np.empty((k.n_states, k.n_states))
-    for n in range(N_POINTS):
+    for n in range(N_POINTS_40_DIGITS if k.creep == "polach" else N_POINTS):
         x = _state(k, rng, n)
         p = random_params(rng, tangent=(n % 5 == 0))
         k.jacobian(x, p, out)
