@@ -498,12 +498,6 @@ def margins(kern, P, n, g, speeds, blocks, offsets, out, flange):
     residual, jacobian = _residual(kern), _jacobian(kern)
     N = 2 * n
     nbk = offsets.size - 1
-    size = 0
-    for b in range(nbk):
-        size += (offsets[b + 1] - offsets[b]) ** 2
-    cache_vals = np.empty(size)
-    cache_lam = np.empty(nbk, dtype=np.complex128)
-    _fill(cache_lam, complex(np.nan, np.nan))
     J = np.empty((N, N))
     f = np.empty(N)
     p = np.empty(P.size)

@@ -208,6 +208,7 @@ def draw_vcr(ax, curves: list[VcrCurve], xscale: XScale, notes: Notes,
     for c, st in zip(curves, styles):
         xs = np.array([xscale.pos(p.x) for p in c.points], dtype=float)
         line_x, line_y = [], []  # in order along the axis, broken before a slot
+        prev = 0  # the point drawn last (read only once one is)
         for k in np.argsort(xs, kind="stable"):
             p = c.points[k]
             if line_x and math.isinf(p.x) != math.isinf(c.points[prev].x):
