@@ -208,12 +208,22 @@ def profile_contact(args):
         text = getattr(args, dest, None)
         if text is not None:
             kw["smoothing_mm" if dest == "smoothing" else "range_mm"] = to_float(flag, text)
-    wheel = args.wheel or vehicle.ProfileContact.wheel_left  # the defaults: S1002, 60E1
-    rail = args.rail or vehicle.ProfileContact.rail_left
+    for flag, dest, _, _ in PROFILE_OPTIONS[:6]:  # the profiles' names
+        text = getattr(args, dest, None)
+        if text is not None and not text.strip():
+            raise ParameterError(f"{flag}: the profile name is empty; give a built-in "
+                                 "profile or a file")
+
+    def given(dest, default):
+        value = getattr(args, dest)
+        return default if value is None else value
+
+    wheel = given("wheel", vehicle.ProfileContact.wheel_left)  # the defaults: S1002, 60E1
+    rail = given("rail", vehicle.ProfileContact.rail_left)
     try:
         return vehicle.ProfileContact(
-            args.wheel_left or wheel, args.wheel_right or wheel, args.rail_left or rail,
-            args.rail_right or rail, conical=bool(args.conical_table), **kw)
+            given("wheel_left", wheel), given("wheel_right", wheel), given("rail_left", rail),
+            given("rail_right", rail), conical=bool(args.conical_table), **kw)
     except vehicle.ProfileContactError as exc:
         flag = "--smoothing" if "smoothing" in str(exc) else "--table-range"
         raise ParameterError(f"{flag}: {exc}") from None

@@ -157,6 +157,15 @@ def _inclination(flag: str, text: str) -> float:
         raise ParameterError(f"{flag}: {exc}") from None
 
 
+def _side_profile(args, kind: str, side: str) -> profiles.Profile:
+    """The ``kind`` profile of one side: ``--wheel-left`` where given (an empty name
+    too, which is refused), else ``--wheel``."""
+    own = getattr(args, f"{kind}_{side}")
+    if own is not None:
+        return _profile(f"--{kind}-{side}", own, kind)
+    return _profile(f"--{kind}", getattr(args, kind), kind)
+
+
 def _profile(flag: str, spec: str, kind: str) -> profiles.Profile:
     try:
         return profiles.profile(spec, kind)
@@ -227,12 +236,8 @@ def build_setup(args, params: Parameters) -> track.Setup:
     p = params.values
     radius = _in_mm(p["r0"])
     incl = p["rail_incl"]
-    w = {side: _profile(f"--wheel-{side}" if getattr(args, f"wheel_{side}") else "--wheel",
-                        getattr(args, f"wheel_{side}") or args.wheel, "wheel")
-         for side in ("left", "right")}
-    r = {side: _profile(f"--rail-{side}" if getattr(args, f"rail_{side}") else "--rail",
-                        getattr(args, f"rail_{side}") or args.rail, "rail")
-         for side in ("left", "right")}
+    w, r = ({side: _side_profile(args, kind, side) for side in ("left", "right")}
+            for kind in ("wheel", "rail"))
     values = {
         "gauge": _in_mm(p["gauge"]), "gauge_depth": _in_mm(p["gauge_depth"]),
         "flange_back": _in_mm(p["flange_back"]),

@@ -186,6 +186,8 @@ def _run(main, argv, capsys):
 @pytest.mark.parametrize("argv, words", [
     (["--wheel", "no/such/wheel.txt"], "no/such/wheel.txt"),
     (["--rail", "UIC54"], "UIC54"),
+    (["--wheel", ""], "--wheel: the profile name is empty"),  # not the default S1002
+    (["--rail-left", " "], "--rail-left: the profile name is empty"),
     (["--smoothing", "-2"], "--smoothing"),
     (["--smoothing", "x"], "--smoothing"),
     (["--table-range", "100"], "--table-range"),

@@ -409,10 +409,14 @@ def profile(spec: str, kind: str) -> Profile:
     """
     builtin = BUILTIN_WHEELS if kind == "wheel" else BUILTIN_RAILS
     key = spec.strip()
+    prefix = "cone:" if kind == "wheel" else "circle:"
+    names = ", ".join(list(builtin) + [prefix + ("LAM" if kind == "wheel" else "R")])
+    if not key:
+        raise ProfileError(f"{kind} profile: the name is empty; give a built-in profile "
+                           f"({names}) or a file")
     for name, make in builtin.items():
         if key.upper() == name.upper():
             return _built(make)
-    prefix = "cone:" if kind == "wheel" else "circle:"
     if key.lower().startswith(prefix):
         try:
             value = float(key[len(prefix):])
@@ -421,7 +425,6 @@ def profile(spec: str, kind: str) -> Profile:
         return conical_wheel(value) if kind == "wheel" else circular_rail(value)
     path = Path(key)
     if not path.exists():
-        names = ", ".join(list(builtin) + [prefix + ("LAM" if kind == "wheel" else "R")])
         raise ProfileError(f"{kind} {spec!r} is neither a built-in profile ({names}) nor a "
                            "file")
     return read_profile(path, kind)
