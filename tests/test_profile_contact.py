@@ -212,6 +212,11 @@ def test_critical_on_profiles_reports_its_geometry(model, capsys):
     doc = json.loads(out)
     prof = doc["params"]["profile"]
     assert prof["smoothing_mm"] == 0.5 and prof["geometry"] == "profiles"
+    # the profiles' contents: S1002's points on both wheels, 60E1's on both rails
+    s1002, e60 = (profiles.profile(name, kind).digest() for name, kind in (("S1002", "wheel"),
+                                                                          ("60E1", "rail")))
+    assert prof["sha256"] == {"wheel_left": s1002, "wheel_right": s1002,
+                              "rail_left": e60, "rail_right": e60}
     geo = doc["contact_geometry"]
     assert 0.1 < geo["tan_gamma_e_3mm"] < 0.3 and geo["jumps"]
     code, out, _ = _run(critical.main, ["--dof", "6", "--contact", "profile"], capsys)
@@ -279,3 +284,26 @@ def test_the_kinematic_frequency_is_klingels_at_low_speed(model, spec, tol):
     k.jacobian(eq.x, p, J)
     freqs = [e.imag / (2 * math.pi) for e in np.linalg.eigvals(J) if e.imag > 0]
     assert freqs and min(abs(f / klingel - 1) for f in freqs) < tol
+
+
+def test_a_result_records_the_profile_files_contents(tmp_path):
+    """The record names a profile file and its points' SHA-256: the same file name with
+    other points gives another digest; an unreadable file leaves the digest out (the
+    table's build reports it)."""
+    s1002 = profiles.profile("S1002", "wheel")
+    path = tmp_path / "wheel.txt"
+
+    def recorded(z):
+        path.write_text("".join(f"{a:.17g} {b:.17g}\n" for a, b in zip(s1002.y, z)))
+        return Parameters(profile=ProfileContact(wheel_left=str(path))).as_dict()["profile"]
+
+    first = recorded(s1002.z)
+    assert first["wheel_left"] == str(path)
+    assert first["sha256"]["wheel_left"] == first["sha256"]["wheel_right"] == s1002.digest()
+    worn = recorded(s1002.z + np.where(np.abs(s1002.y) < 5.0, 0.1, 0.0))
+    assert worn["wheel_left"] == first["wheel_left"]
+    assert worn["sha256"]["wheel_left"] != s1002.digest()
+    assert worn["sha256"]["wheel_right"] == s1002.digest()
+    path.unlink()
+    assert "sha256" not in Parameters(profile=ProfileContact(wheel_left=str(path))).as_dict()[
+        "profile"]

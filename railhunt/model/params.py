@@ -449,6 +449,11 @@ class Parameters:
         out["friction"] = self.friction
         if self.profile is not None:  # the spec: the same for every point of a study
             out["profile"] = self.profile.describe()
+            if not self.profile.conical:
+                try:  # the profiles' contents, whatever their files are called later
+                    out["profile"]["sha256"] = self.profile.digests()
+                except ValueError:  # unreadable: the table reports it where it is built
+                    pass
         return out
 
     def given(self) -> dict[str, float]:

@@ -118,6 +118,16 @@ class ProfileContact:
         """The table of this geometry with the parameters ``values`` (:func:`vehicle_table`)."""
         return vehicle_table(self, values)
 
+    def digests(self) -> dict[str, str]:
+        """The SHA-256 of each of the four profiles' points (``profiles.Profile.digest``):
+        what identifies a profile file's content, which its name does not.
+
+        Raises:
+            ProfileError: a profile that cannot be read.
+        """
+        return {side: profiles.profile(getattr(self, side), side.split("_")[0]).digest()
+                for side in ("wheel_left", "wheel_right", "rail_left", "rail_right")}
+
     def describe(self) -> dict:
         """JSON-safe: what every result with this contact records."""
         if self.conical:
