@@ -307,3 +307,23 @@ def test_a_result_records_the_profile_files_contents(tmp_path):
     path.unlink()
     assert "sha256" not in Parameters(profile=ProfileContact(wheel_left=str(path))).as_dict()[
         "profile"]
+
+
+@pytest.mark.parametrize("model", ["dof6_linear"])
+def test_a_resume_with_a_changed_profile_file_names_what_changed(model, tmp_path, capsys):
+    """--resume refuses a sweep whose wheel file has other points now, in one short line
+    that says so (the recorded digests), not the whole recorded profile."""
+    s1002 = profiles.profile("S1002", "wheel")
+    path, out = tmp_path / "wheel.txt", tmp_path / "sweep"
+    path.write_text("".join(f"{a:.17g} {b:.17g}\n" for a, b in zip(s1002.y, s1002.z)))
+    argv = ["--dof", "6", "--creep", "linear", "--contact", "profile", "--wheel", str(path),
+            "--vary", "Kpx=5e5,1e6", "--speed-range", "10:300", "--out", str(out), "--quiet"]
+    assert sweep.main(argv) == 0
+    path.write_text("".join(f"{a:.17g} {b + (0.1 if abs(a) < 5 else 0.0):.17g}\n"
+                            for a, b in zip(s1002.y, s1002.z)))
+    capsys.readouterr()
+    assert sweep.main(argv + ["--resume"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and len(err) < 400, err
+    assert f"the points of the wheel left profile (sha256 {s1002.digest()[:12]}, not" in err
+    assert "wheel right" in err and "rail" not in err.split("made with")[1], err

@@ -164,6 +164,24 @@ def _track_value(track, name: str):
     return "inf" if value == float("inf") else value
 
 
+def _profile_differences(old: dict, new: dict) -> list[str]:
+    """What differs between two recorded profile contacts (``Parameters.as_dict()``'s
+    ``profile``), entry by entry: a profile's points by their digests' first digits
+    (the same file name with other contents), the rest as recorded."""
+    out = []
+    for key in [*new, *(k for k in old if k not in new)]:
+        a, b = old.get(key), new.get(key)
+        if a == b:
+            continue
+        if key == "sha256" and isinstance(a, dict) and isinstance(b, dict):
+            out += [f"the points of the {side.replace('_', ' ')} profile (sha256 "
+                    f"{str(a.get(side))[:12]}, not {str(b.get(side))[:12]})"
+                    for side in b if a.get(side) != b[side]]
+        else:
+            out.append(f"profile {key} {_shown(a)}, not {_shown(b)}")
+    return out
+
+
 def config_differences(old: dict, new: dict) -> list[str]:
     """What differs between two studies' ``config``, in the terms of the command line,
     the recorded (old) value first: ``Csx = 60000 (--set or --params), not 70000``,
@@ -187,6 +205,9 @@ def config_differences(old: dict, new: dict) -> list[str]:
             for n in b:
                 if n not in a or a[n] == b[n]:
                     continue  # absent: varied in one of them (named as --vary)
+                if n == "profile" and isinstance(a[n], dict) and isinstance(b[n], dict):
+                    out += _profile_differences(a[n], b[n])
+                    continue
                 if tracks[0] != tracks[1] and (a[n], b[n]) == (_track_value(tracks[0], n),
                                                                _track_value(tracks[1], n)):
                     continue  # what the other --track sets (named as --track)
