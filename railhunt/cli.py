@@ -169,12 +169,12 @@ def add_model_args(ap: argparse.ArgumentParser, multiple: bool, default_dof=20,
 
 #: the options of the profile contact: (flag, destination, default, help)
 PROFILE_OPTIONS = (
-    ("--wheel", "wheel", "S1002", "the wheel profile: S1002 or a two-column file (default "
-     "S1002)"),
+    ("--wheel", "wheel", "S1002", "the wheel profile: S1002, cone:LAM or a two-column file "
+     "(default S1002)"),
     ("--wheel-left", "wheel_left", None, "the left wheel's (default --wheel)"),
     ("--wheel-right", "wheel_right", None, "the right wheel's (default --wheel)"),
-    ("--rail", "rail", "60E1", "the rail profile: 60E1 (UIC60) or a two-column file "
-     "(default 60E1)"),
+    ("--rail", "rail", "60E1", "the rail profile: 60E1 (UIC60), circle:R or a two-column "
+     "file (default 60E1)"),
     ("--rail-left", "rail_left", None, "the left rail's (default --rail)"),
     ("--rail-right", "rail_right", None, "the right rail's (default --rail)"),
     ("--smoothing", "smoothing", None, "the contact functions' smoothing length (Gaussian "
@@ -208,11 +208,14 @@ def profile_contact(args):
         text = getattr(args, dest, None)
         if text is not None:
             kw["smoothing_mm" if dest == "smoothing" else "range_mm"] = to_float(flag, text)
-    for flag, dest, _, _ in PROFILE_OPTIONS[:6]:  # the profiles' names
-        text = getattr(args, dest, None)
-        if text is not None and not text.strip():
-            raise ParameterError(f"{flag}: the profile name is empty; give a built-in "
-                                 "profile or a file")
+    from railhunt.wheelrail import profiles
+    for flag, dest, _, _ in PROFILE_OPTIONS[:6]:  # each profile given, read here so that
+        text = getattr(args, dest, None)          # its errors name the option
+        if text is not None:
+            try:
+                profiles.profile(text, dest.split("_")[0])
+            except profiles.ProfileError as exc:
+                raise ParameterError(f"{flag}: {exc}") from None
 
     def given(dest, default):
         value = getattr(args, dest)

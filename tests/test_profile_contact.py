@@ -186,8 +186,9 @@ def _run(main, argv, capsys):
 @pytest.mark.parametrize("argv, words", [
     (["--wheel", "no/such/wheel.txt"], "no/such/wheel.txt"),
     (["--rail", "UIC54"], "UIC54"),
-    (["--wheel", ""], "--wheel: the profile name is empty"),  # not the default S1002
-    (["--rail-left", " "], "--rail-left: the profile name is empty"),
+    (["--wheel", ""], "--wheel: wheel profile: the name is empty"),  # not S1002
+    (["--rail-left", " "], "--rail-left: rail profile: the name is empty"),
+    (["--wheel-right", "no/such/wheel.txt"], "--wheel-right: wheel 'no/such/wheel.txt'"),
     (["--smoothing", "-2"], "--smoothing"),
     (["--smoothing", "x"], "--smoothing"),
     (["--table-range", "100"], "--table-range"),
@@ -327,3 +328,26 @@ def test_a_resume_with_a_changed_profile_file_names_what_changed(model, tmp_path
     assert len(err.splitlines()) == 1 and len(err) < 400, err
     assert f"the points of the wheel left profile (sha256 {s1002.digest()[:12]}, not" in err
     assert "wheel right" in err and "rail" not in err.split("made with")[1], err
+
+
+def test_the_digests_are_those_of_the_points_the_table_was_built_from(tmp_path):
+    """A file changed after the table was built does not change the recorded digest:
+    the record is of what was computed."""
+    s1002 = profiles.profile("S1002", "wheel")
+    path = tmp_path / "wheel.txt"
+    path.write_text("".join(f"{a:.17g} {b:.17g}\n" for a, b in zip(s1002.y, s1002.z)))
+    params = Parameters(profile=ProfileContact(wheel_left=str(path)))
+    params.contact_table()
+    path.write_text("".join(f"{a:.17g} {b + 0.1:.17g}\n" for a, b in zip(s1002.y, s1002.z)))
+    assert params.as_dict()["profile"]["sha256"]["wheel_left"] == s1002.digest()
+    path.unlink()
+    assert params.as_dict()["profile"]["sha256"]["wheel_left"] == s1002.digest()
+
+
+def test_a_record_without_the_digests_is_named_as_such():
+    """A study recorded before the digests were: --resume says what is missing."""
+    from railhunt.studies.journal import config_differences
+    now = {"params": {"profile": {"geometry": "profiles", "sha256": {"wheel_left": "ab"}}}}
+    then = {"params": {"profile": {"geometry": "profiles"}}}
+    assert config_differences(then, now) == [
+        "the profiles' points (their digests not recorded then, recorded now)"]

@@ -76,7 +76,7 @@ def _parser() -> argparse.ArgumentParser:
                     help="the equation set (default paper)")
     ap.add_argument("--contact", choices=kernels.CONTACTS, default="tread",
                     help="the contact model (default tread, the paper's; flange: with the "
-                         "flange force beyond the clearance)")
+                         "flange force beyond the clearance; profile: S1002 on 60E1)")
     return ap
 
 

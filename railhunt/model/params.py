@@ -449,9 +449,11 @@ class Parameters:
         out["friction"] = self.friction
         if self.profile is not None:  # the spec: the same for every point of a study
             out["profile"] = self.profile.describe()
-            if not self.profile.conical:
-                try:  # the profiles' contents, whatever their files are called later
-                    out["profile"]["sha256"] = self.profile.digests()
+            if not self.profile.conical:  # the profiles' contents, whatever the files
+                table = self.__dict__.get("_table")  # hold later: those it was built from
+                try:
+                    out["profile"]["sha256"] = (table.digests() if table is not None
+                                                else self.profile.digests())
                 except ValueError:  # unreadable: the table reports it where it is built
                     pass
         return out

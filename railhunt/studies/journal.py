@@ -177,6 +177,10 @@ def _profile_differences(old: dict, new: dict) -> list[str]:
             out += [f"the points of the {side.replace('_', ' ')} profile (sha256 "
                     f"{str(a.get(side))[:12]}, not {str(b.get(side))[:12]})"
                     for side in b if a.get(side) != b[side]]
+        elif key == "sha256":  # one record has none (made before they were recorded)
+            out.append("the profiles' points (their digests "
+                       + ("not recorded" if a is None else "recorded") + " then, "
+                       + ("not recorded" if b is None else "recorded") + " now)")
         else:
             out.append(f"profile {key} {_shown(a)}, not {_shown(b)}")
     return out

@@ -178,6 +178,15 @@ class VehicleTable:
                 + (f"; {len(self.geometry.jumps)} contact-point jumps within "
                    f"+-{c.range_mm:g} mm" if self.geometry.jumps else ""))
 
+    def digests(self) -> dict[str, str] | None:
+        """The SHA-256 of the points of each of the four profiles this table was built
+        from (None for the conical table)."""
+        if self.geometry is None:
+            return None
+        s = self.geometry.setup
+        return {side: getattr(s, side).digest()
+                for side in ("wheel_left", "wheel_right", "rail_left", "rail_right")}
+
     def describe(self) -> dict:
         out = dict(self.contact.describe())
         if self.geometry is not None:
