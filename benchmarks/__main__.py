@@ -200,7 +200,8 @@ def bench_sweep(rep: Report, quick: bool) -> None:
     if quick:
         case = ["--vary", "Kpx=5e5,1e6", "--dof", "6", "--creep", "linear"]
     points = 2 if quick else 180
-    with tempfile.TemporaryDirectory() as tmp:
+    # cold first, then warm from the same cache (--quick: numba's cache as it is)
+    with tempfile.TemporaryDirectory() as tmp, numba_cache(quick) as env:
         out = Path(tmp) / "s"
 
         def run(jobs, env=None):
@@ -209,10 +210,6 @@ def bench_sweep(rep: Report, quick: bool) -> None:
                     f"sys.exit(main({argv!r}))")
             return run_python(code + "  # stdout shown", env)
 
-        cache = Path(tmp) / "numba-cache"
-        cache.mkdir()
-        # cold first, then warm from the same cache (--quick: numba's cache as it is)
-        env = {} if quick else {"NUMBA_CACHE_DIR": str(cache)}
         cold = run(1, env)
         rep.add("sweep_default_cold_s", cold, "s",
                 f"{points} points, --jobs 1 (compiled on every core), empty numba cache "
