@@ -196,6 +196,19 @@ def add_profile_args(ap: argparse.ArgumentParser) -> None:
                         "(default: the profiles)")
 
 
+def read_profile(flag: str, spec: str, kind: str):
+    """The ``kind`` ("wheel" or "rail") profile ``spec`` names (a built-in or a file).
+
+    Raises:
+        ParameterError: it cannot be read, naming ``flag`` and the reason.
+    """
+    from railhunt.wheelrail import profiles
+    try:
+        return profiles.profile(spec, kind)
+    except profiles.ProfileError as exc:
+        raise ParameterError(f"{flag}: {exc}") from None
+
+
 def profile_contact(args):
     """The :class:`railhunt.wheelrail.vehicle.ProfileContact` the options describe.
 
@@ -208,14 +221,10 @@ def profile_contact(args):
         text = getattr(args, dest, None)
         if text is not None:
             kw["smoothing_mm" if dest == "smoothing" else "range_mm"] = to_float(flag, text)
-    from railhunt.wheelrail import profiles
     for flag, dest, _, _ in PROFILE_OPTIONS[:6]:  # each profile given, read here so that
         text = getattr(args, dest, None)          # its errors name the option
         if text is not None:
-            try:
-                profiles.profile(text, dest.split("_")[0])
-            except profiles.ProfileError as exc:
-                raise ParameterError(f"{flag}: {exc}") from None
+            read_profile(flag, text, dest.split("_")[0])
 
     def given(dest, default):
         value = getattr(args, dest)

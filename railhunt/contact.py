@@ -162,15 +162,8 @@ def _side_profile(args, kind: str, side: str) -> profiles.Profile:
     too, which is refused), else ``--wheel``."""
     own = getattr(args, f"{kind}_{side}")
     if own is not None:
-        return _profile(f"--{kind}-{side}", own, kind)
-    return _profile(f"--{kind}", getattr(args, kind), kind)
-
-
-def _profile(flag: str, spec: str, kind: str) -> profiles.Profile:
-    try:
-        return profiles.profile(spec, kind)
-    except profiles.ProfileError as exc:
-        raise ParameterError(f"{flag}: {exc}") from None
+        return cli.read_profile(f"--{kind}-{side}", own, kind)
+    return cli.read_profile(f"--{kind}", getattr(args, kind), kind)
 
 
 def parse_amplitudes(text: str | None) -> tuple[np.ndarray, bool]:

@@ -61,6 +61,10 @@ def breakpoint_spacing(smoothing_mm: float) -> float:
                * geometry.DEFAULT_STEP_MM)
 
 
+#: the four profiles of a setup, as ProfileContact and track.Setup name them
+SIDES = ("wheel_left", "wheel_right", "rail_left", "rail_right")
+
+
 @dataclass(frozen=True)
 class ProfileContact:
     """Which geometry the vehicle's ``--contact profile`` runs on.
@@ -126,7 +130,7 @@ class ProfileContact:
             ProfileError: a profile that cannot be read.
         """
         return {side: profiles.profile(getattr(self, side), side.split("_")[0]).digest()
-                for side in ("wheel_left", "wheel_right", "rail_left", "rail_right")}
+                for side in SIDES}
 
     def describe(self) -> dict:
         """JSON-safe: what every result with this contact records."""
@@ -185,7 +189,7 @@ class VehicleTable:
             return None
         s = self.geometry.setup
         return {side: getattr(s, side).digest()
-                for side in ("wheel_left", "wheel_right", "rail_left", "rail_right")}
+                for side in SIDES}
 
     def describe(self) -> dict:
         out = dict(self.contact.describe())
