@@ -1,5 +1,6 @@
-"""Compiled test systems for the limit-cycle tests, with the kernel signatures of
-railhunt.model.compiled (residual(x, p, out), jacobian(x, p, out)), the parameter last.
+"""Compiled test systems for the limit-cycle tests, called as the generated kernels are
+(residual(x, p, out), jacobian(x, p, out), the parameter last) and, like them, compiled
+when first called or passed to a compiled algorithm (not when imported).
 
 - The Bautin normal form ``r' = r (mu + r^2 - r^4)``, ``theta' = 1`` in Cartesian form,
   with four stable linear states beside it, in coordinates ``X = Q z`` (``Q`` a seeded
@@ -17,9 +18,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, types
-
-from railhunt.model.compiled import F8M, F8V
+from numba import njit
 
 N = 6
 _rng = np.random.default_rng(11)
@@ -30,7 +29,7 @@ MIX = np.eye(N) + 0.3 * _rng.normal(size=(N, N))
 MIX_INV = np.linalg.inv(MIX)
 
 
-@njit(types.void(F8V, F8V, F8V), cache=True)
+@njit(cache=True)
 def bautin_residual(X, p, out):
     z = QT @ X
     r2 = z[0] ** 2 + z[1] ** 2
@@ -41,7 +40,7 @@ def bautin_residual(X, p, out):
     out[:] = Q @ fz
 
 
-@njit(types.void(F8V, F8V, F8M), cache=True)
+@njit(cache=True)
 def bautin_jacobian(X, p, out):
     z = QT @ X
     r2 = z[0] ** 2 + z[1] ** 2
@@ -75,12 +74,12 @@ _A[0, 1], _A[1, 0] = -1.0, 1.0
 OSCILLATOR_A = MIX @ _A @ MIX_INV
 
 
-@njit(types.void(F8V, F8V, F8V), cache=True)
+@njit(cache=True)
 def oscillator_residual(X, p, out):
     out[:] = OSCILLATOR_A @ X
 
 
-@njit(types.void(F8V, F8V, F8M), cache=True)
+@njit(cache=True)
 def oscillator_jacobian(X, p, out):
     out[:, :] = OSCILLATOR_A
 
@@ -131,7 +130,7 @@ def _wall(X):
     return z, r, WALL_K * (1.0 - WALL_R / r) if r > WALL_R else 0.0
 
 
-@njit(types.void(F8V, F8V, F8V), cache=True)
+@njit(cache=True)
 def wall_residual(X, p, out):
     bautin_residual(X, p, out)
     z, r, s = _wall(X)
@@ -141,7 +140,7 @@ def wall_residual(X, p, out):
         out += Q @ fz
 
 
-@njit(types.void(F8V, F8V, F8M), cache=True)
+@njit(cache=True)
 def wall_jacobian(X, p, out):
     bautin_jacobian(X, p, out)
     z, r, s = _wall(X)
@@ -180,7 +179,7 @@ def _moebius_terms(X, mu):
     return 1.0 + mu - r2, rho, X[0] / rho, X[1] / rho, (mu - 1.0) / 2, (mu + 1.0) / 2
 
 
-@njit(types.void(F8V, F8V, F8V), cache=True)
+@njit(cache=True)
 def moebius_residual(X, p, out):
     x, y, a1, a2 = X[0], X[1], X[2], X[3]
     g, rho, c, s, a, b = _moebius_terms(X, p[-1])
@@ -190,7 +189,7 @@ def moebius_residual(X, p, out):
     out[3] = a * a2 + b * (s * a1 - c * a2) + a1 / 2
 
 
-@njit(types.void(F8V, F8V, F8M), cache=True)
+@njit(cache=True)
 def moebius_jacobian(X, p, out):
     x, y, a1, a2 = X[0], X[1], X[2], X[3]
     g, rho, c, s, a, b = _moebius_terms(X, p[-1])

@@ -182,6 +182,26 @@ def test_the_notice_is_on_stderr_once_and_only_for_a_cold_cache(copy, tmp_path):
     assert json.loads(cold.stdout) == json.loads(warm.stdout)  # --json stdout is clean
 
 
+#: imports every module of railhunt and prints the functions numba compiled ("-": none)
+IMPORT_ALL = LISTEN + """
+import importlib, pkgutil, railhunt
+for m in pkgutil.walk_packages(railhunt.__path__, "railhunt."):
+    if not m.name.endswith("__main__"):
+        importlib.import_module(m.name)
+print(",".join(compiles) or "-")
+"""
+
+
+def test_importing_railhunt_compiles_nothing(copy, tmp_path):
+    """Every compiled function of railhunt, those with an explicit signature included
+    (the integrator, the shooting flow, the collocation assembly), compiles at its first
+    call, so a command compiles only what it calls: importing every module compiles
+    nothing, even with an empty cache."""
+    run = _run(copy, ["-c", IMPORT_ALL], NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.split() == ["-"]
+
+
 def test_the_compiled_sources_include_what_compiled_code_imports():
     names = {p.relative_to(jitcache.PACKAGE_DIR).as_posix() for p in jitcache.compiled_sources()}
     # files with njit, overload, register_jitable..., and those whose entry points

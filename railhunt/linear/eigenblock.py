@@ -33,9 +33,8 @@ from railhunt.linear.newton import (
     _lu,
     _lu_solve,
     _lu_solve_transposed,
-    _on_first_call,
 )
-from railhunt.model.compiled import F8V, _jacobian, _residual
+from railhunt.model.compiled import F8V, _jacobian, _on_first_call, _residual
 
 SPEED_STEP = 1e-6  # relative step of the central differences in speed
 

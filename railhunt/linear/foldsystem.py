@@ -28,7 +28,6 @@ from railhunt.linear.systems import (
     _all_finite,
     _at_rest,
     _b_column,
-    _entry,
     _max_abs,
     _speed_derivatives,
     _step_coordinates,
@@ -36,7 +35,7 @@ from railhunt.linear.systems import (
     lu_singular,
     lu_solve,
 )
-from railhunt.model.compiled import F8V, _beta, _bilinear, _jacobian, _residual
+from railhunt.model.compiled import F8V, _beta, _bilinear, _entry, _jacobian, _residual
 
 #: steps of inverse iteration for the fold's null vector: the ratio of the two smallest
 #: eigenvalues of J_qq can be 1/6 at the last equilibrium the march finds

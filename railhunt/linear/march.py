@@ -46,9 +46,8 @@ from railhunt.linear.newton import (
     _copy,
     _fill,
     _newton,
-    _on_first_call,
 )
-from railhunt.model.compiled import F8M, F8V, _beta, _jacobian, _residual
+from railhunt.model.compiled import F8M, F8V, _beta, _jacobian, _on_first_call, _residual
 
 KMH = 1.0 / 3.6  # m/s per km/h (railhunt.model.params.KMH)
 

@@ -15,7 +15,6 @@ costs nothing to call from Python beyond its work.
 
 from __future__ import annotations
 
-import functools
 import math
 
 import numpy as np
@@ -24,7 +23,7 @@ from numba import njit, types
 # the kernels arrive as their compiled addresses and are cast to function types in
 # compiled code (a dispatcher argument costs some 45 us per kernel and call in unboxing,
 # the whole work of a converged Newton solve)
-from railhunt.model.compiled import F8M, F8V, _jacobian, _residual, kernels_of
+from railhunt.model.compiled import F8M, F8V, _jacobian, _on_first_call, _residual, kernels_of
 
 I8V = types.int64[::1]
 #: the kernels the entry points take (:func:`kernels`)
@@ -150,28 +149,6 @@ def _lu_solve_transposed(A, piv, b):
         r = piv[k]
         if r != k:
             b[k], b[r] = b[r], b[k]
-
-
-def _on_first_call(signature):
-    """``njit(signature, cache=True)``, compiled (or loaded from numba's cache) at the
-    first call instead of at import: a process pays only for the entry points it
-    uses (each compiles its callees into itself)."""
-    def wrap(fn):
-        compiled = None
-
-        def compile_():
-            """Compile (or load from numba's cache) now, without calling."""
-            nonlocal compiled
-            if compiled is None:
-                compiled = njit(signature, cache=True)(fn)
-            return compiled
-
-        @functools.wraps(fn)
-        def call(*args):
-            return (compiled if compiled is not None else compile_())(*args)
-        call.compile = compile_
-        return call
-    return wrap
 
 
 @njit(cache=True)

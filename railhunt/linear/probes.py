@@ -25,9 +25,8 @@ from railhunt.linear.systems import (
     NOT_FINITE,
     OK,
     _all_finite,
-    _entry,
 )
-from railhunt.model.compiled import F8V, _jacobian, _residual
+from railhunt.model.compiled import F8V, _entry, _jacobian, _residual
 
 
 @register_jitable

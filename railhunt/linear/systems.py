@@ -5,10 +5,11 @@ small helpers.
 
 Every entry point takes the generated kernels (by address, called as
 :mod:`railhunt.model.compiled`'s function types) and is compiled with an explicit
-signature at its first call and cached (:class:`_entry`), so it compiles once per
-machine, only if used, and serves every generated module. Linear algebra is LAPACK's
-``getrf`` (numba's binding of scipy's LAPACK, single-threaded) with the triangular
-solves written out; matrix-vector products are loops, never threaded numpy.
+signature at its first call and cached (:class:`railhunt.model.compiled._entry`), so it
+compiles once per machine, only if used, and serves every generated module. Linear
+algebra is LAPACK's ``getrf`` (numba's binding of scipy's LAPACK, single-threaded) with
+the triangular solves written out; matrix-vector products are loops, never threaded
+numpy.
 
 The same source runs as plain Python on kernels that are not compiled (the tests'
 normal forms, written in numpy): :func:`run` picks the compiled or the Python version
@@ -26,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg.lapack as lapack
-from numba import njit, types
+from numba import types
 from numba.core.errors import TypingError
 from numba.extending import overload, register_jitable
 from numba.np.linalg import F_INT_nbtype, F_INT_nptype
@@ -48,24 +49,6 @@ PIVOT_TOL = 1e-14
 
 I8V = types.int64[::1]
 C16V = types.complex128[::1]
-
-
-class _entry:
-    """An entry point: ``py_func`` compiled with the explicit signature ``sig`` (and
-    cached on disk) at its first call, so a process compiles only the entry points it
-    uses (a cold ``critical`` run does not compile the continuation's)."""
-
-    def __init__(self, sig, py_func):
-        self.sig, self.py_func, self._compiled = sig, py_func, None
-
-    def compile(self):
-        """Compile (or load from numba's cache) now, without calling."""
-        if self._compiled is None:
-            self._compiled = njit(self.sig, cache=True)(self.py_func)
-        return self._compiled
-
-    def __call__(self, *args):
-        return (self._compiled if self._compiled is not None else self.compile())(*args)
 
 
 # --- LU factorisation: LAPACK getrf, in compiled code and in Python --------------------
@@ -250,8 +233,9 @@ def _step_coordinates(x, d, m):
 # --- choosing the compiled or the Python version ----------------------------------------
 
 def run(fn, k, kinds: tuple[str, ...], *args):
-    """``fn`` (a compiled entry point, an :class:`_entry`) on the kernels ``kinds`` of
-    ``k``: compiled for compiled kernels, its Python source otherwise."""
+    """``fn`` (a compiled entry point, a :class:`railhunt.model.compiled._entry`) on the
+    kernels ``kinds`` of ``k``: compiled for compiled kernels, its Python source
+    otherwise."""
     kern = kernels_of(k, kinds)
     if isinstance(kern, tuple):
         return fn.py_func(kern, *args)

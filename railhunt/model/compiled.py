@@ -40,8 +40,10 @@ measuring.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
-from numba import types
+from numba import njit, types
 from numba.core import cgutils
 from numba.core.dispatcher import Dispatcher
 from numba.experimental.function_type import _get_jit_address, _get_wrapper_address
@@ -67,6 +69,34 @@ TRILINEAR = types.FunctionType(types.void(F8V, F8V, F8V, F8V, F8V, F8V))
 #: ``djvdp(x, p, v, out)``: out a matrix
 DJVDP = types.FunctionType(types.void(F8V, F8V, F8V, F8M))
 
+
+
+# --- entry points: compiled with their signature at the first call ---------------------
+
+class _entry:
+    """An entry point: ``py_func`` compiled with the explicit signature ``sig`` (and
+    cached on disk) at its first call, not at import, so a process compiles (or loads
+    from numba's cache) only the entry points it uses: a cold ``critical`` run does not
+    compile the continuation's, a test process that imports the shooting method but
+    does not call it compiles none of it."""
+
+    def __init__(self, sig, py_func):
+        self.sig, self.py_func, self._compiled = sig, py_func, None
+        functools.update_wrapper(self, py_func)
+
+    def compile(self):
+        """Compile (or load from numba's cache) now, without calling; the dispatcher."""
+        if self._compiled is None:
+            self._compiled = njit(self.sig, cache=True)(self.py_func)
+        return self._compiled
+
+    def __call__(self, *args):
+        return (self._compiled if self._compiled is not None else self.compile())(*args)
+
+
+def _on_first_call(signature):
+    """:class:`_entry` as a decorator: ``@_on_first_call(signature)``."""
+    return lambda fn: _entry(signature, fn)
 
 # --- the kernels: passed as addresses, called as first-class functions ----------------
 # (why: the module's docstring; measured 185 us of unboxing for three dispatchers)

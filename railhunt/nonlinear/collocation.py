@@ -43,9 +43,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from numba import njit, types
+from numba import types
 
-from railhunt.model.compiled import F8M, F8V, JACOBIAN, RESIDUAL
+from railhunt.model.compiled import F8M, F8V, JACOBIAN, RESIDUAL, _on_first_call
 
 #: default mesh: intervals and polynomial degree (Gauss points per interval)
 INTERVALS = 16
@@ -64,7 +64,7 @@ class CollocationError(RuntimeError):
     """Newton's method on the collocation system did not converge."""
 
 
-@njit(types.void(RESIDUAL, JACOBIAN, F8M, F8V, F8V, F8M, F8M, F8V, F8V, F8V, F8V), cache=True)
+@_on_first_call(types.void(RESIDUAL, JACOBIAN, F8M, F8V, F8V, F8M, F8M, F8V, F8V, F8V, F8V))
 def _assemble(residual, jacobian, U, h, p, Lv, Ld, TdV, R, D, cols):
     """Collocation residual ``R`` (N m n), the Jacobian's blocks ``D`` in the order
     (interval, point, row, node, column) and the ``T`` and ``V`` columns, interleaved

@@ -46,7 +46,7 @@ import numpy as np
 from numba import njit, types
 from scipy.integrate import RK45
 
-from railhunt.model.compiled import F8M, F8V, RESIDUAL
+from railhunt.model.compiled import F8M, F8V, RESIDUAL, _on_first_call
 
 I8V = types.int64[::1]
 
@@ -261,9 +261,9 @@ def landing(K, x_old, h, err, h_next, h_min, h_ok, landings, landed, surf_index,
     return True, max(theta * h, h_min), h_ok, landings + 1, j
 
 
-@njit(types.int64(RESIDUAL, F8V, F8V, types.float64, types.float64, types.float64, F8V,
-                  F8M, F8V, types.float64, types.float64, types.float64, I8V, F8V, I8V,
-                  types.float64, F8M, I8V, F8V, types.int64), cache=True)
+@_on_first_call(types.int64(RESIDUAL, F8V, F8V, types.float64, types.float64, types.float64,
+                            F8V, F8M, F8V, types.float64, types.float64, types.float64, I8V,
+                            F8V, I8V, types.float64, F8M, I8V, F8V, types.int64))
 def dopri5(residual, x, p, t0, t_end, rate, samples, out, atol, rtol, h_fixed, h_max,
            surf_index, surf_level, limit_index, limit, events, counts, work, max_steps):
     """Integrate ``x' = residual(x, p(t))`` from ``t0`` to ``t_end``.

@@ -40,7 +40,7 @@ import numpy as np
 import scipy.linalg as sla
 from numba import njit, types
 
-from railhunt.model.compiled import F8M, F8V, JACOBIAN, RESIDUAL
+from railhunt.model.compiled import F8M, F8V, JACOBIAN, RESIDUAL, _on_first_call
 from railhunt.nonlinear import integrate
 from railhunt.nonlinear.collocation import CollocationError, Mesh, Orbit, damped_step
 from railhunt.nonlinear.integrate import (
@@ -114,8 +114,8 @@ def _first_stage(residual, jacobian, x, P, w, p, pp, pm, dV, J, f1, f2, K, KP, K
     K[0] = f0
 
 
-@njit(types.int64(RESIDUAL, JACOBIAN, F8V, F8V, types.float64, F8V, types.float64, I8V,
-                  F8V, F8M, F8V, F8V, types.int64), cache=True)
+@_on_first_call(types.int64(RESIDUAL, JACOBIAN, F8V, F8V, types.float64, F8V, types.float64,
+                            I8V, F8V, F8M, F8V, F8V, types.int64))
 def flow(residual, jacobian, x, p, T, atol, rtol, surf_index, surf_level, Phi, w, work,
          max_steps):
     """Integrate ``x`` over ``[0, T]`` at the fixed parameters ``p`` with the
