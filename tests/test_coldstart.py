@@ -202,6 +202,40 @@ def test_importing_railhunt_compiles_nothing(copy, tmp_path):
     assert run.stdout.split() == ["-"]
 
 
+#: compiles the 6-DOF linear residual by a call (as warmup's plan does: argv[1] "call")
+#: or takes its address as the compiled algorithms do, printing what numba compiled
+BY_CALL_OR_ADDRESS = LISTEN + """
+import sys
+import numpy as np
+from railhunt.model import kernels
+from railhunt.model.compiled import kernels_of
+from railhunt.model.params import KMH, Parameters
+k = kernels.load(6, "linear")
+if sys.argv[1] == "call":
+    k.residual(np.zeros(k.n_states), Parameters().vector(100 * KMH), np.empty(k.n_states))
+else:
+    kernels_of(k, ("residual",))
+print(",".join(compiles) or "-")
+"""
+
+
+@pytest.mark.parametrize("first", ["call", "address"])
+def test_a_kernel_compiled_one_way_is_loaded_the_other(copy, tmp_path, first):
+    """numba caches a function under the key it was compiled with: by a call the
+    argument types, for an address (a compiled algorithm's argument) the whole
+    signature unless railhunt asks for the argument types. A kernel compiled by
+    warmup's plan (by a call) must load where the search takes its address, and the
+    other way round."""
+    cache = str(tmp_path / "cache")
+    other = {"call": "address", "address": "call"}[first]
+    compiled = _run(copy, ["-c", BY_CALL_OR_ADDRESS, first], NUMBA_CACHE_DIR=cache)
+    assert compiled.returncode == 0, compiled.stderr
+    assert "residual_tread" in compiled.stdout
+    loaded = _run(copy, ["-c", BY_CALL_OR_ADDRESS, other], NUMBA_CACHE_DIR=cache)
+    assert loaded.returncode == 0, loaded.stderr
+    assert loaded.stdout.split() == ["-"]
+
+
 def test_the_compiled_sources_include_what_compiled_code_imports():
     names = {p.relative_to(jitcache.PACKAGE_DIR).as_posix() for p in jitcache.compiled_sources()}
     # files with njit, overload, register_jitable..., and those whose entry points

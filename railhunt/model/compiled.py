@@ -172,6 +172,11 @@ def kernels_of(k, kinds: tuple[str, ...]):
             if not isinstance(fn, Dispatcher):
                 raise TypeError(f"the {name} kernel of {k.name} is not compiled: compiled "
                                 "code takes numba functions")
+            # compiled (or loaded) under the key of a call from Python, the argument
+            # types: given the whole signature numba compiles and caches it under
+            # another key, so a kernel compiled by a call (warmup's plan, a Python
+            # caller) would compile again in the next process that takes its address
+            fn.compile(sig.args)
             addr[2 * i] = _get_wrapper_address(fn, sig)
             addr[2 * i + 1] = _get_jit_address(fn, sig)
     return addr
