@@ -28,7 +28,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-_MODEL = re.compile(r"dof(\d+)[_-](linear|nonlinear)([_-]consistent)?")
+_MODEL = re.compile(r"dof(\d+)[_-](linear|nonlinear|polach)([_-]consistent)?")
 
 
 def pytest_collection_modifyitems(config, items):
