@@ -11,7 +11,10 @@ holds one. Nothing is recomputed here: every value is the diagram's.
 Files: ``nonlinear.csv`` and ``nonlinear.json`` (the table; the JSON also holds each
 case's whole diagram record), ``nonlinear.png`` (the speeds of every case side by
 side) and one ``nonlinear-<dof>dof-<contact>.png`` per case (:func:`railhunt.report.diagramplot.plot`).
-``--quick`` uses a coarser collocation mesh.
+``--quick`` uses a coarser collocation mesh and follows each branch for at most
+:data:`QUICK_POINTS` points (the shooting of the 14 and 20-DOF flange branches takes
+most of the page's time past their first folds; their nonlinear critical speed, at the
+lowest fold, comes within the first 20 points).
 """
 
 from __future__ import annotations
@@ -38,6 +41,10 @@ CREEP = "nonlinear"
 FIXED = "Appendix values, 6250 m curve (phise 0.0873 rad), nonlinear creep"
 #: the collocation mesh (intervals, degree): the diagram's default, and for --quick
 FULL_MESH, QUICK_MESH = (INTERVALS, DEGREE), (8, 3)
+#: --quick: the most points of a branch (the 6-DOF flange branch ends by itself at 59;
+#: the 14 and 20-DOF ones go on to 99 and 113 in 17 and 34 s, or 10 and 13 s to here,
+#: past their first three folds; measured on the Appendix values)
+QUICK_POINTS = 60
 #: a Hopf point within this of the eigenvalue Vcr (km/h) is the one at Vcr
 SAME_SPEED_KMH = 1e-3
 
@@ -75,7 +82,8 @@ def mesh(quick: bool) -> Mesh:
 def grid_text(quick: bool) -> str:
     m = mesh(quick)
     return (f"speed {SPEED_RANGE[0]:g} to {SPEED_RANGE[1]:g} km/h, equilibria every "
-            f"{diagram.EQUILIBRIUM_STEP:g} km/h; collocation {m.N} intervals of degree {m.m}")
+            f"{diagram.EQUILIBRIUM_STEP:g} km/h; collocation {m.N} intervals of degree {m.m}"
+            + (f"; each branch at most {QUICK_POINTS} points" if quick else ""))
 
 
 
@@ -84,7 +92,7 @@ def solve(dof: int, contact: str, equations: str, quick: bool,
     """One case's diagram record (JSON-safe) and its wall time; its plot if asked."""
     start = time.perf_counter()
     d = diagram.compute(dof, CREEP, Parameters(), SPEED_RANGE, equations, mesh(quick),
-                        contact)
+                        contact, max_points=QUICK_POINTS if quick else None)
     doc = json.loads(running.json_text(d.as_dict()))
     wall = time.perf_counter() - start
     if plot_path is not None:

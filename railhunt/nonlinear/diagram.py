@@ -25,7 +25,7 @@ Everything is in kernel units inside (m/s); results are in km/h and metres.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -381,7 +381,7 @@ def check_mesh(dof: int, intervals: int, degree: int, label: str = "mesh") -> No
 
 def diagram(k: kernels.Kernels, params: Parameters, speed_range: tuple[float, float],
             result: CriticalResult, mesh: Mesh | None = None, tracer=None,
-            progress=None) -> Diagram:
+            progress=None, max_points: int | None = None) -> Diagram:
     """The bifurcation diagram of the model ``k`` (see module doc).
 
     Args:
@@ -395,6 +395,8 @@ def diagram(k: kernels.Kernels, params: Parameters, speed_range: tuple[float, fl
         tracer: the search's tracer (:func:`railhunt.linear.search.traced_search`), whose
             equilibria the branch is drawn from; None: the search is run again for it.
         progress: called with a line of text as each stage starts (None: silent).
+        max_points: each branch stops after this many points (None: the
+            continuation's own bound, :data:`railhunt.nonlinear.cycles.MAX_POINTS`).
 
     Raises:
         ParameterError: a mesh too large to fit in memory (:func:`check_mesh`).
@@ -420,8 +422,10 @@ def diagram(k: kernels.Kernels, params: Parameters, speed_range: tuple[float, fl
             f"{len(branches) + 1}, by {'shooting' if k.contact == 'flange' else 'collocation'})")
         start = cycles.HopfStart(pt.speed_kmh * KMH, pt.omega, pt.x, pt.q, float(c.l1),
                                  f"{pt.speed_kmh:.2f} km/h")
-        br = continuation.follow(k, params.vector(pt.speed_kmh * KMH), start,
-                                 options(k, params, speed_range, pt.omega, mesh, pairs))
+        opt = options(k, params, speed_range, pt.omega, mesh, pairs)
+        if max_points is not None:
+            opt = replace(opt, max_points=max_points)
+        br = continuation.follow(k, params.vector(pt.speed_kmh * KMH), start, opt)
         branches.append(br)
         of_hopf[i] = len(branches) - 1
         if br.stop == cycles.STOP_HOPF and br.stop_V is not None:
@@ -434,9 +438,10 @@ def diagram(k: kernels.Kernels, params: Parameters, speed_range: tuple[float, fl
 
 def compute(dof: int, creep: str, params: Parameters, speed_range: tuple[float, float],
             equations: str = "paper", mesh: Mesh | None = None,
-            contact: str = "tread", progress=None) -> Diagram:
+            contact: str = "tread", progress=None, max_points: int | None = None) -> Diagram:
     """The search and the diagram of one model (arguments taken as checked;
-    ``progress``: called with a line of text as each stage starts)."""
+    ``progress``: called with a line of text as each stage starts; ``max_points``: as
+    :func:`diagram`'s)."""
     from railhunt.linear.search import traced_search
     params = vehicle.for_contact(params, contact)
     if mesh is not None:
@@ -445,4 +450,4 @@ def compute(dof: int, creep: str, params: Parameters, speed_range: tuple[float, 
         progress(f"the critical-speed search for the Hopf points of the {dof}-DOF model")
     result, tracer = traced_search(dof, creep, params, speed_range, equations, contact=contact)
     return diagram(kernels.load(dof, creep, equations, contact), params, speed_range, result,
-                   mesh, tracer, progress)
+                   mesh, tracer, progress, max_points)
