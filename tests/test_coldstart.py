@@ -49,13 +49,16 @@ SCAN = ["-m", "railhunt.scan", "--dof", "6", "--creep", "linear", "--speed-range
         "--step", "10", "--json"]
 
 
-@pytest.fixture
-def copy(tmp_path) -> Path:
-    """The repository's sources in ``tmp_path/repo`` (no caches)."""
-    dst = tmp_path / "repo"
+def _copy(dst: Path) -> Path:
     for name in ("railhunt", "generated", "derivation"):
         shutil.copytree(REPO / name, dst / name, ignore=shutil.ignore_patterns("__pycache__"))
     return dst
+
+
+@pytest.fixture
+def copy(tmp_path) -> Path:
+    """The repository's sources in ``tmp_path/repo`` (no caches)."""
+    return _copy(tmp_path / "repo")
 
 
 def _run(copy: Path, args, **env) -> subprocess.CompletedProcess:
@@ -142,9 +145,24 @@ def _unwritable_caches(copy: Path, tmp_path: Path) -> dict:
             "NUMBA_CACHE_DIR": str(blocker / "numba")}
 
 
-def test_no_writable_cache_folder_compiles_for_the_run_with_one_warning(copy, tmp_path):
-    reference = _run(copy, SCAN, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
-    assert reference.returncode == 0, reference.stderr
+@pytest.fixture(scope="module")
+def read_only_scans(tmp_path_factory):
+    """The scan run twice from a read-only checkout (every ``__pycache__`` a file), with
+    an empty user-wide cache: (first run, second run, the user-wide cache folder)."""
+    base = tmp_path_factory.mktemp("read-only")
+    copy = _copy(base / "repo")
+    for folder in (copy / "railhunt", copy / "generated", *(copy / "railhunt").glob("*/")):
+        (folder / "__pycache__").write_text("not a folder")
+    env = {"XDG_CACHE_HOME": str(base / "user-cache"), "HOME": str(base)}
+    first = _run(copy, SCAN, **env)
+    second = _run(copy, SCAN, **env)
+    assert first.returncode == second.returncode == 0, first.stderr + second.stderr
+    return first, second, base / "user-cache"
+
+
+def test_no_writable_cache_folder_compiles_for_the_run_with_one_warning(copy, tmp_path,
+                                                                         read_only_scans):
+    reference = read_only_scans[0]  # the same scan with a cache
     env = _unwritable_caches(copy, tmp_path)
     for _ in range(2):  # nothing is kept: the second run compiles again, as the first
         run = _run(copy, SCAN, **env)
@@ -160,23 +178,15 @@ def test_no_writable_cache_folder_compiles_for_the_run_with_one_warning(copy, tm
     assert leftovers == []  # the run's temporary cache is removed at exit
 
 
-def test_a_read_only_checkout_uses_the_user_wide_cache(copy, tmp_path):
-    for folder in (copy / "railhunt", copy / "generated", *(copy / "railhunt").glob("*/")):
-        (folder / "__pycache__").write_text("not a folder")
-    env = {"XDG_CACHE_HOME": str(tmp_path / "user-cache"), "HOME": str(tmp_path)}
-    first = _run(copy, SCAN, **env)
-    second = _run(copy, SCAN, **env)
-    assert first.returncode == second.returncode == 0, first.stderr + second.stderr
+def test_a_read_only_checkout_uses_the_user_wide_cache(read_only_scans):
+    first, second, user_cache = read_only_scans
     assert not any(line.startswith("warning:") for line in first.stderr.splitlines())
-    assert any((tmp_path / "user-cache").rglob("*.nbi"))
+    assert any(user_cache.rglob("*.nbi"))
     assert NOTICE in first.stderr and NOTICE not in second.stderr  # the second loads
 
 
-def test_the_notice_is_on_stderr_once_and_only_for_a_cold_cache(copy, tmp_path):
-    cache = str(tmp_path / "cache")
-    cold = _run(copy, SCAN, NUMBA_CACHE_DIR=cache)
-    warm = _run(copy, SCAN, NUMBA_CACHE_DIR=cache)
-    assert cold.returncode == warm.returncode == 0, cold.stderr + warm.stderr
+def test_the_notice_is_on_stderr_once_and_only_for_a_cold_cache(read_only_scans):
+    cold, warm, _ = read_only_scans
     assert [NOTICE in line for line in cold.stderr.splitlines()].count(True) == 1
     assert NOTICE not in warm.stderr and NOTICE not in cold.stdout
     assert json.loads(cold.stdout) == json.loads(warm.stdout)  # --json stdout is clean
