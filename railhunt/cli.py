@@ -340,6 +340,19 @@ def parameters(args, varied: dict | None = None, flag: str = "--vary") -> Parame
         warnings.warn(UnusedParameterWarning(
             f"{unused_text(unused, contact)}: the results are those without "
             f"{'it' if len(unused) == 1 else 'them'}"), stacklevel=2)
+    return with_profile_options(params, args)
+
+
+def with_profile_options(params: Parameters, args) -> Parameters:
+    """``params`` with the geometry of the profile options where ``args.contact`` is
+    "profile" (the profiles read and the contact table computed, so that errors come
+    now); as they are for another contact, with one warning naming the profile options
+    given (they change nothing there).
+
+    Raises:
+        ParameterError: a profile that cannot be read, a bad number or geometry.
+    """
+    contact = getattr(args, "contact", None)
     if contact == "profile":
         params = params.with_profile(profile_contact(args))
         params.contact_table()  # the profiles read and the geometry computed: errors now

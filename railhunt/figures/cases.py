@@ -108,10 +108,12 @@ def fig4_grid_text(quick: bool) -> str:
 # --- computing ---------------------------------------------------------------------
 
 def solve_point(dof: int, creep: str, overrides: tuple[tuple[str, float], ...],
-                equations: str = "paper", contact: str = "tread") -> dict:
-    """One critical speed search as plain data (a failed equilibrium is data too)."""
+                equations: str = "paper", contact: str = "tread", profile=None) -> dict:
+    """One critical speed search as plain data (a failed equilibrium is data too);
+    ``profile``: the geometry of profile contact (None: S1002 on 60E1)."""
     try:
-        return critical_speed(dof, creep, dict(overrides), equations=equations,
+        params = Parameters(dict(overrides)).with_profile(profile)
+        return critical_speed(dof, creep, params, equations=equations,
                               contact=contact).as_dict()
     except EquilibriumError as exc:
         return {"status": "failed", "message": str(exc), "vcr_kmh": None, "intervals": [],
@@ -129,26 +131,29 @@ def tasks(fig: Figure, quick: bool):
 
 
 def compute(figs: list[Figure], quick: bool, jobs: int, equations: str = "paper",
-            contact: str = "tread") -> dict:
+            contact: str = "tread", profile=None) -> dict:
     """Every point of every figure: {(fig, panel, curve, x): result}, computed on
     ``jobs`` local processes (:class:`railhunt.studies.workers.Local`: none outlives
-    the call, an interruption stops them at once)."""
+    the call, an interruption stops them at once); ``profile`` as :func:`solve_point`'s."""
     todo = [(f.name, *t) for f in figs for t in tasks(f, quick)]
     unique = sorted({(c.dof, c.creep, o, equations, contact) for _, _, c, _, o in todo},
                     key=lambda t: (t[0], t[1], repr(t[2])))
-    results = dict(zip(unique, workers.Local(jobs).map(solve_point, unique)))
+    found = workers.Local(jobs).map(solve_point, [(*u, profile) for u in unique])
+    results = dict(zip(unique, found))
     return {(fn, panel, c, x): results[(c.dof, c.creep, o, equations, contact)]
             for fn, panel, c, x, o in todo}
 
 
-def compute_fig4(quick: bool, equations: str = "paper", contact: str = "tread") -> list[dict]:
-    """Max real part against speed, 6/14/20 DOF, both creep models (NaN: no equilibrium)."""
+def compute_fig4(quick: bool, equations: str = "paper", contact: str = "tread",
+                 profile=None) -> list[dict]:
+    """Max real part against speed, 6/14/20 DOF, both creep models (NaN: no equilibrium;
+    ``profile`` as :func:`solve_point`'s)."""
     speeds = np.arange(SPEED_RANGE[0], SPEED_RANGE[1] + 1e-9, fig4_step(quick))
     rows = []
     for d in FIG4_DOFS:
         for c in ("linear", "nonlinear"):
-            res = scan(d, c, Parameters(), speeds=speeds, equations=equations,
-                       contact=contact)
+            res = scan(d, c, Parameters().with_profile(profile), speeds=speeds,
+                       equations=equations, contact=contact)
             ys = [np.nan if isinstance(r, EquilibriumError) else r.max_real for r in res]
             rows += [{"dof": d, "creep": c, "speed_kmh": float(v), "max_real": y}
                      for v, y in zip(speeds, ys)]

@@ -1,6 +1,8 @@
 """The paper's Figures 4 to 11, computed, plotted and set beside the paper's claims.
 
     python -m railhunt.figures [--quick] [--out DIR] [--only fig5,fig7] [--jobs N]
+        [--equations paper|consistent] [--contact tread|flange|profile]
+        [--wheel NAME|FILE] [--rail NAME|FILE] [--smoothing MM] ... (with --contact profile)
 
 For each figure: ``DIR/figN.csv`` (every point), ``DIR/figN.png`` (laid out like the
 paper) and one ``DIR/report.md`` with the images inline and, beside each figure, the
@@ -27,7 +29,8 @@ capped, with a warning.
 
 The report covers every figure in DIR: ``--only`` merges the figures it computes into
 DIR's report (its record ``DIR/report.json``) when that was made with the same grids,
-equation set and model, and is refused before computing when not.
+equation set, contact (with ``--contact profile``, the same profiles, smoothing and
+table range) and model, and is refused before computing when not.
 """
 
 from __future__ import annotations
@@ -47,7 +50,7 @@ from railhunt.figures.claims import Data, claim_118, claims, fig4_claims
 from railhunt.figures.plots import plot_fig4, plot_figure
 from railhunt.figures.tables import write_csv, write_fig4_csv
 from railhunt.model import kernels
-from railhunt.model.params import ParameterError
+from railhunt.model.params import ParameterError, Parameters
 from railhunt.studies import running, workers
 
 DEFAULT_OUT = Path("results") / "paper"
@@ -76,7 +79,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="the equation set (default paper)")
     ap.add_argument("--contact", choices=kernels.CONTACTS, default="tread",
                     help="the contact model (default tread, the paper's; flange: with the "
-                         "flange force beyond the clearance; profile: S1002 on 60E1)")
+                         "flange force beyond the clearance; profile: real profiles, S1002 "
+                         "on 60E1 unless the options below say otherwise)")
+    cli.add_profile_args(ap)
     return ap
 
 
@@ -96,7 +101,9 @@ def _run(args) -> int:
                              + ", ".join(ALL))
     args.jobs = _jobs(args.jobs)
     out = cli.output_folder(args.out)
-    now = report.settings(args.quick, args.equations, args.contact)
+    # the profiles read and their table computed with the Appendix values: errors now
+    args.profile = cli.with_profile_options(Parameters(), args).profile
+    now = report.settings(args.quick, args.equations, args.contact, args.profile)
     report.existing(out, names, now)  # refuses a report it cannot merge into, before all
     with cli.owned_folder(out, "figures"):
         old = report.existing(out, names, now)  # again: the folder is ours now
@@ -120,10 +127,10 @@ def _figures(args, out: Path, stage: Path, names, old, now) -> int:
         page = (results, time.perf_counter() - page_start)
     beyond = models.run(args.quick, args.jobs, args.equations, stage) if MODELS in names \
         else None
-    points = compute(figs, args.quick, args.jobs, args.equations, args.contact)
+    points = compute(figs, args.quick, args.jobs, args.equations, args.contact, args.profile)
     by_figure = {}
     if "fig4" in names:
-        rows = compute_fig4(args.quick, args.equations, args.contact)
+        rows = compute_fig4(args.quick, args.equations, args.contact, args.profile)
         write_fig4_csv(stage / "fig4.csv", rows)
         plot_fig4(stage / "fig4.png", rows, args.equations, args.contact)
         by_figure["fig4"] = fig4_claims(rows)

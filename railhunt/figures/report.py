@@ -27,19 +27,44 @@ RECORD = "report.json"
 FORMAT = 1
 
 
-def settings(quick: bool, equations: str, contact: str = "tread") -> dict:
+def settings(quick: bool, equations: str, contact: str = "tread", profile=None) -> dict:
     """What must agree for two runs' figures to share a report (the contact model only
-    where it is not the paper's tread contact, so earlier records still merge)."""
+    where it is not the paper's tread contact, and the profile geometry only where it is
+    not the default S1002 on 60E1, so earlier records still merge); ``profile``: the
+    :class:`railhunt.wheelrail.vehicle.ProfileContact` of ``--contact profile``."""
     out = {"quick": quick, "equations": equations,
            "model_hash": kernels.manifest()["source_hash"]}
     if contact != "tread":
         out["contact"] = contact
+    if profile is not None and profile != type(profile)():
+        geometry = profile.describe()
+        if not profile.conical:  # a file's name does not say what is in it
+            geometry["sha256"] = profile.digests()
+        out["profile"] = geometry
     return out
+
+
+def contact_text(s: dict) -> str:
+    """The contact of settings ``s`` in words ("" for the paper's tread contact)."""
+    contact = s.get("contact", "tread")
+    if contact == "tread":
+        return ""
+    g = s.get("profile")
+    if contact != "profile":
+        return f"{contact} contact"
+    if g is None:
+        return "profile contact (S1002 on 60E1)"
+    if g["geometry"] != "profiles":
+        return f"profile contact ({g['geometry']}, smoothing {g['smoothing_mm']:g} mm)"
+    wheels = dict.fromkeys((g["wheel_left"], g["wheel_right"]))
+    rails = dict.fromkeys((g["rail_left"], g["rail_right"]))
+    return (f"profile contact ({'/'.join(wheels)} on {'/'.join(rails)}, smoothing "
+            f"{g['smoothing_mm']:g} mm, table range {g['range_mm']:g} mm)")
 
 
 def _describe(s: dict) -> str:
     return (("quick grids" if s.get("quick") else "full grids")
-            + f", {s.get('equations')} equations, {s.get('contact', 'tread')} contact, "
+            + f", {s.get('equations')} equations, {contact_text(s) or 'tread contact'}, "
             f"model hash {str(s.get('model_hash'))[:12]}")
 
 
@@ -142,7 +167,7 @@ def render(record: dict) -> str:
              f"{env['numpy']}, numba {env['numba']}; model hash `{s['model_hash'][:12]}`)."
              + (" **Quick mode: coarse grids.**" if s["quick"] else ""), "",
              f"Every value is what railhunt's model gives (docs/model.md, `{s['equations']}` "
-             f"equations{'' if s.get('contact', 'tread') == 'tread' else ', ' + s['contact'] + ' contact'}, "
+             f"equations{', ' + contact_text(s) if contact_text(s) else ''}, "
              "Appendix A values except as each caption says; assumed values Icy, "
              "hc, Cpx, Cpy, g at their defaults). Vcr is the lowest speed in 10-700 km/h at "
              "which the largest real part of the eigenvalues becomes positive (the paper's "
