@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import os
 import re
 import signal
@@ -180,7 +181,7 @@ PROFILE_OPTIONS = (
     ("--smoothing", "smoothing", None, "the contact functions' smoothing length (Gaussian "
      "standard deviation), mm (default 0.5; 0.05 to 5)"),
     ("--table-range", "table_range", None, "the contact table's half range of lateral "
-     "displacements, mm (default 12)"),
+     "displacements, mm (default 12; 2 to 30)"),
 )
 
 
@@ -220,7 +221,10 @@ def profile_contact(args):
     for flag, dest in (("--smoothing", "smoothing"), ("--table-range", "table_range")):
         text = getattr(args, dest, None)
         if text is not None:
-            kw["smoothing_mm" if dest == "smoothing" else "range_mm"] = to_float(flag, text)
+            value = to_float(flag, text)
+            if not math.isfinite(value):
+                raise ParameterError(f"{flag}: a finite number of mm, got {text!r}")
+            kw["smoothing_mm" if dest == "smoothing" else "range_mm"] = value
     for flag, dest, _, _ in PROFILE_OPTIONS[:6]:  # each profile given, read here so that
         text = getattr(args, dest, None)          # its errors name the option
         if text is not None:
@@ -241,7 +245,8 @@ def profile_contact(args):
         raise ParameterError(f"{flag}: {exc}") from None
 
 
-def _profile_options_given(args) -> list[str]:
+def profile_options_given(args) -> list[str]:
+    """The profile options given on the command line (their flags)."""
     given = [flag for flag, dest, _, _ in PROFILE_OPTIONS if getattr(args, dest, None) is not None]
     return given + (["--conical-table"] if getattr(args, "conical_table", False) else [])
 
@@ -356,14 +361,14 @@ def with_profile_options(params: Parameters, args) -> Parameters:
     if contact == "profile":
         params = params.with_profile(profile_contact(args))
         params.contact_table()  # the profiles read and the geometry computed: errors now
-        ignored = [f for f in _profile_options_given(args)
+        ignored = [f for f in profile_options_given(args)
                    if f not in ("--conical-table", "--smoothing", "--table-range")]
         if getattr(args, "conical_table", False) and ignored:
             warnings.warn(UnusedParameterWarning(
                 f"{', '.join(ignored)}: --conical-table takes the paper's geometry (35) "
                 "instead of the profiles; the results are those without "
                 f"{'it' if len(ignored) == 1 else 'them'}"), stacklevel=2)
-    elif given := _profile_options_given(args):
+    elif given := profile_options_given(args):
         warnings.warn(UnusedParameterWarning(
             f"{', '.join(given)}: {'an option' if len(given) == 1 else 'options'} of "
             f"--contact profile; with --contact {contact} the results are those without "

@@ -4,11 +4,14 @@ geometry is not merged into."""
 
 from __future__ import annotations
 
+import copy
 import json
 
+import pytest
+
 from railhunt import figures
-from railhunt.figures import cases
-from railhunt.model.params import Parameters
+from railhunt.figures import cases, report
+from railhunt.model.params import ParameterError, Parameters
 from railhunt.wheelrail.vehicle import ProfileContact
 
 #: the 20-DOF figure with the fewest points in quick mode
@@ -56,4 +59,56 @@ def test_bad_profile_options_are_refused_or_warned_about(tmp_path, capsys):
     assert figures.main(["--quick", "--only", FIGURE, "--out", str(out), "--contact",
                          "profile", "--smoothing", "9"]) == 2
     assert "smoothing 9 mm" in capsys.readouterr().err
+    assert figures.main(["--quick", "--only", FIGURE, "--out", str(out), "--contact",
+                         "profile", "--table-range", "nan"]) == 2
+    assert capsys.readouterr().err == "error: --table-range: a finite number of mm, got 'nan'\n"
     assert not out.exists() or not any(out.iterdir())
+
+
+def _folder_of(tmp_path, settings: dict):
+    """A folder whose report record was made with ``settings``."""
+    out = tmp_path / "figs"
+    out.mkdir(parents=True)
+    (out / report.RECORD).write_text(json.dumps(
+        {"format": report.FORMAT, "settings": settings, "figures": {FIGURE: {}}}))
+    return out
+
+
+def test_a_geometry_is_compared_by_its_points_not_its_names(tmp_path):
+    smoother = ProfileContact(smoothing_mm=1.0)
+    then = report.settings(True, "paper", "profile", smoother)
+    out = _folder_of(tmp_path, then)
+    # the same points by other names: 60E1 is UIC60, built-in names in any case
+    same = ProfileContact("s1002", "S1002", "UIC60", "uic60", smoothing_mm=1.0)
+    assert report.existing(out, ["fig11"], report.settings(True, "paper", "profile", same))
+    # the default geometry by other names records no geometry, as the default does
+    assert "profile" not in report.settings(True, "paper", "profile",
+                                            ProfileContact(rail_left="UIC60"))
+    # a file of another content under the same name: refused, saying so
+    edited = copy.deepcopy(then)
+    edited["profile"]["sha256"]["wheel_left"] = "0" * 64
+    out2 = _folder_of(tmp_path / "b", edited)
+    with pytest.raises(ParameterError, match="the points of the wheel left profile differ"):
+        report.existing(out2, ["fig11"], then)
+
+
+def test_the_table_range_of_a_conical_table_is_named():
+    text = report.contact_text(report.settings(
+        True, "paper", "profile", ProfileContact(conical=True, range_mm=20.0)))
+    assert text == ("profile contact (conical (35) as a table, smoothing 0.5 mm, table "
+                    "range 20 mm)")
+    sides = report.contact_text(report.settings(
+        True, "paper", "profile", ProfileContact(wheel_left="cone:0.1")))
+    assert "cone:0.1 (left) / S1002 (right) on 60E1" in sides
+
+
+def test_the_pages_alone_say_they_take_no_profile_options(tmp_path, capsys):
+    """The nonlinear and models pages have their own contacts: profile options given to
+    them alone are said to change nothing (here before the bad file stops the run)."""
+    argv = ["--quick", "--only", "models", "--out", str(tmp_path / "figs"), "--contact",
+            "profile", "--wheel", str(tmp_path / "missing.txt")]
+    assert figures.main(argv) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == ("warning: --contact profile, --wheel: the models page has its own "
+                      "contact models; they apply to Figures 4 to 11 only")
+    assert err[1].startswith("error: --wheel")

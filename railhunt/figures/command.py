@@ -41,6 +41,7 @@ import shutil
 import sys
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 from railhunt import cli
@@ -50,7 +51,7 @@ from railhunt.figures.claims import Data, claim_118, claims, fig4_claims
 from railhunt.figures.plots import plot_fig4, plot_figure
 from railhunt.figures.tables import write_csv, write_fig4_csv
 from railhunt.model import kernels
-from railhunt.model.params import ParameterError, Parameters
+from railhunt.model.params import ParameterError, Parameters, UnusedParameterWarning
 from railhunt.studies import running, workers
 
 DEFAULT_OUT = Path("results") / "paper"
@@ -101,6 +102,14 @@ def _run(args) -> int:
                              + ", ".join(ALL))
     args.jobs = _jobs(args.jobs)
     out = cli.output_folder(args.out)
+    given = ([f"--contact {args.contact}"] if args.contact != "tread" else []) \
+        + cli.profile_options_given(args)
+    if given and all(n in PAGES for n in names):
+        warnings.warn(UnusedParameterWarning(
+            f"{', '.join(given)}: the {' and '.join(names)} "
+            f"{'page has its' if len(names) == 1 else 'pages have their'} own contact "
+            f"models; {'it applies' if len(given) == 1 else 'they apply'} to Figures 4 to "
+            "11 only"), stacklevel=2)
     # the profiles read and their table computed with the Appendix values: errors now
     args.profile = cli.with_profile_options(Parameters(), args).profile
     now = report.settings(args.quick, args.equations, args.contact, args.profile)

@@ -36,12 +36,48 @@ def settings(quick: bool, equations: str, contact: str = "tread", profile=None) 
            "model_hash": kernels.manifest()["source_hash"]}
     if contact != "tread":
         out["contact"] = contact
-    if profile is not None and profile != type(profile)():
+    if profile is not None and not _default_geometry(profile):
         geometry = profile.describe()
         if not profile.conical:  # a file's name does not say what is in it
             geometry["sha256"] = profile.digests()
         out["profile"] = geometry
     return out
+
+
+def _default_geometry(profile) -> bool:
+    """Whether ``profile`` is S1002 on 60E1 with the default smoothing and range,
+    whatever it was called ("UIC60", a file of the same points)."""
+    default = type(profile)()
+    return ((profile.smoothing_mm, profile.range_mm, profile.conical)
+            == (default.smoothing_mm, default.range_mm, default.conical)
+            and not profile.conical and profile.digests() == default.digests())
+
+
+#: what names a geometry's profiles, not what they are (their digests say that)
+_PROFILE_NAMES = ("wheel_left", "wheel_right", "rail_left", "rail_right")
+
+
+def _comparable(s: dict) -> dict:
+    """Settings ``s`` as two runs must agree on them: a profile by its points, not by
+    how it was named ("60E1" or "UIC60", a relative or an absolute path)."""
+    g = s.get("profile")
+    if not isinstance(g, dict) or "sha256" not in g:
+        return s
+    return {**s, "profile": {k: v for k, v in g.items() if k not in _PROFILE_NAMES}}
+
+
+def _profile_differences(old: dict, now: dict) -> list[str]:
+    """The profiles whose points differ between settings ``old`` and ``now``, in words
+    (named alike, they say nothing in :func:`_describe`)."""
+    a = (old.get("profile") or {}).get("sha256") or {}
+    b = (now.get("profile") or {}).get("sha256") or {}
+    return [f"the points of the {side.replace('_', ' ')} profile differ (sha256 "
+            f"{b[side][:12]} now, {a[side][:12]} then)"
+            for side in _PROFILE_NAMES if side in a and side in b and a[side] != b[side]]
+
+
+def _pair(left: str, right: str) -> str:
+    return left if left == right else f"{left} (left) / {right} (right)"
 
 
 def contact_text(s: dict) -> str:
@@ -54,12 +90,11 @@ def contact_text(s: dict) -> str:
         return f"{contact} contact"
     if g is None:
         return "profile contact (S1002 on 60E1)"
+    table = f"smoothing {g['smoothing_mm']:g} mm, table range {g['range_mm']:g} mm"
     if g["geometry"] != "profiles":
-        return f"profile contact ({g['geometry']}, smoothing {g['smoothing_mm']:g} mm)"
-    wheels = dict.fromkeys((g["wheel_left"], g["wheel_right"]))
-    rails = dict.fromkeys((g["rail_left"], g["rail_right"]))
-    return (f"profile contact ({'/'.join(wheels)} on {'/'.join(rails)}, smoothing "
-            f"{g['smoothing_mm']:g} mm, table range {g['range_mm']:g} mm)")
+        return f"profile contact ({g['geometry']}, {table})"
+    return (f"profile contact ({_pair(g['wheel_left'], g['wheel_right'])} on "
+            f"{_pair(g['rail_left'], g['rail_right'])}, {table})")
 
 
 def _describe(s: dict) -> str:
@@ -87,16 +122,17 @@ def existing(out: Path, names: list[str], now: dict) -> dict | None:
     try:
         record = json.loads(record_path.read_text(encoding="utf-8"))
         old = record["settings"]
-        if not isinstance(record["figures"], dict):
-            raise TypeError("no figures")
+        if not isinstance(record["figures"], dict) or not isinstance(old, dict):
+            raise TypeError("no figures" if isinstance(old, dict) else "no settings")
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise ParameterError(f"{record_path} cannot be read ({exc}): run all figures into "
                              f"{out}, or give another --out") from None
-    if record.get("format") != FORMAT or old != now:
+    if record.get("format") != FORMAT or _comparable(old) != _comparable(now):
+        changed = "".join(f"; {d}" for d in _profile_differences(old, now))
         raise ParameterError(
             f"{out} holds figures made with other settings ({_describe(old)}; this run: "
-            f"{_describe(now)}); --only {only} would mix them in one report: run all "
-            f"figures into {out}, or give another --out")
+            f"{_describe(now)}{changed}); --only {only} would mix them in one report: run "
+            f"all figures into {out}, or give another --out")
     return record
 
 
