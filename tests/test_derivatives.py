@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from functools import lru_cache
 from itertools import permutations
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -61,6 +62,13 @@ PARAM_LAW_IDS = [f"{kernels.module_name(d, c, e)}-{contact}" for d, c, e, contac
 #: test_interpreted_kernels_are_the_compiled_ones checks that the two agree.
 COMPILED_PARAM = {m for m in MODELS if m[0] == 6} | {
     (d, c, "paper") for d in (14, 20) for c in ("linear", "nonlinear")}
+#: the laws whose forms B and C (and the Jacobian their differences are taken of) are
+#: checked on their generated source run by Python, as the parameter derivatives above:
+#: the consistent set's 14 and 21-DOF models and its 20-DOF profile law, which no
+#: command of the suite compiles (the audit's search compiles the 20-DOF consistent
+#: model's tread forms; 5-12 s of compiling each)
+INTERPRETED_FORMS = {m for m in LAWS if m[2] == "consistent"
+                     and (m[0] in (14, 21) or (m[0] == 20 and m[3] == "profile"))}
 N_POINTS = 50
 H_STATE = 1e-5
 H_PARAM = 1e-5
@@ -116,6 +124,15 @@ def points(dof: int, creep: str, equations: str) -> tuple[tuple[np.ndarray, ...]
             out.append((x, p, u, v, w))
     assert drawn < 2 * N_POINTS, "most random points are near a non-smooth point"
     return tuple(out)
+
+
+def form_kernels(k):
+    """``k``, or for the laws of INTERPRETED_FORMS its Jacobian, B and C interpreted
+    (what B_of, C_of, fd_B and fd_C call)."""
+    if (k.dof, k.creep, k.equations, k.contact) not in INTERPRETED_FORMS:
+        return k
+    return SimpleNamespace(n_states=k.n_states, jacobian=interpreted(k, "jacobian"),
+                           B=interpreted(k, "B"), C=interpreted(k, "C"))
 
 
 def B_of(k, x, p, u, v) -> np.ndarray:
@@ -205,7 +222,7 @@ def djvdp_error(k, x, p, v, djvdp=None) -> float:
 
 @pytest.mark.parametrize("dof,creep,equations,contact", LAWS, ids=LAW_IDS)
 def test_B_matches_differences_of_the_jacobian(dof, creep, equations, contact):
-    k = kernels.load(dof, creep, equations, contact)
+    k = form_kernels(kernels.load(dof, creep, equations, contact))
     for n, (x, p, u, v, _) in enumerate(points(dof, creep, equations)):
         p = for_contact(p, contact)
         err = mismatch(B_of(k, x, p, u, v), fd_B(k, x, p, u, v))
@@ -214,7 +231,7 @@ def test_B_matches_differences_of_the_jacobian(dof, creep, equations, contact):
 
 @pytest.mark.parametrize("dof,creep,equations,contact", LAWS, ids=LAW_IDS)
 def test_C_matches_differences_of_B(dof, creep, equations, contact):
-    k = kernels.load(dof, creep, equations, contact)
+    k = form_kernels(kernels.load(dof, creep, equations, contact))
     for n, (x, p, u, v, w) in enumerate(points(dof, creep, equations)):
         p = for_contact(p, contact)
         err = mismatch(C_of(k, x, p, u, v, w), fd_C(k, x, p, u, v, w))
@@ -239,7 +256,7 @@ def test_djvdp_matches_differences_of_jv(dof, creep, equations, contact):
 
 @pytest.mark.parametrize("dof,creep,equations,contact", LAWS, ids=LAW_IDS)
 def test_forms_are_symmetric(dof, creep, equations, contact):
-    k = kernels.load(dof, creep, equations, contact)
+    k = form_kernels(kernels.load(dof, creep, equations, contact))
     for x, p, u, v, w in points(dof, creep, equations):
         p = for_contact(p, contact)
         assert mismatch(B_of(k, x, p, v, u), B_of(k, x, p, u, v)) < 1e-12
@@ -354,8 +371,8 @@ def test_derivatives_finite_where_creep_forces_vanish(dof, creep, equations, con
     assert np.all(norms == 0.0)
     u, v, w = (random_state(k.state_names, np.random.default_rng(s)) for s in (1, 2, 3))
     D = np.empty((k.n_states, len(k.param_names)))
-    assert np.isfinite(B_of(k, x, p, u, v)).all()
-    assert np.isfinite(C_of(k, x, p, u, v, w)).all()
+    assert np.isfinite(B_of(form_kernels(k), x, p, u, v)).all()
+    assert np.isfinite(C_of(form_kernels(k), x, p, u, v, w)).all()
     param_kernel(k, "dfdp")(x, p, D)
     assert np.isfinite(D).all()
     param_kernel(k, "djvdp")(x, p, v, D)
