@@ -70,7 +70,6 @@ TRILINEAR = types.FunctionType(types.void(F8V, F8V, F8V, F8V, F8V, F8V))
 DJVDP = types.FunctionType(types.void(F8V, F8V, F8V, F8M))
 
 
-
 # --- entry points: compiled with their signature at the first call ---------------------
 
 class _entry:
@@ -97,6 +96,7 @@ class _entry:
 def _on_first_call(signature):
     """:class:`_entry` as a decorator: ``@_on_first_call(signature)``."""
     return lambda fn: _entry(signature, fn)
+
 
 # --- the kernels: passed as addresses, called as first-class functions ----------------
 # (why: the module's docstring; measured 185 us of unboxing for three dispatchers)
