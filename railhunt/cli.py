@@ -245,6 +245,21 @@ def profile_contact(args):
         raise ParameterError(f"{flag}: {exc}") from None
 
 
+def _options_naming(text: str, args) -> list[str]:
+    """The options that gave the profiles an error ``text`` names ("the left wheel",
+    "left rail circle:5"): a side's own option if given, else its pair's (none for a
+    default profile)."""
+    flags = []
+    for lr in ("left", "right"):
+        for kind in ("wheel", "rail"):
+            if f"{lr} {kind}" in text:
+                own, pair = f"{kind}_{lr}", kind
+                dest = own if getattr(args, own, None) is not None else pair
+                if getattr(args, dest, None) is not None:
+                    flags.append("--" + dest.replace("_", "-"))
+    return list(dict.fromkeys(flags))
+
+
 def profile_options_given(args) -> list[str]:
     """The profile options given on the command line (their flags)."""
     given = [flag for flag, dest, _, _ in PROFILE_OPTIONS if getattr(args, dest, None) is not None]
@@ -360,7 +375,13 @@ def with_profile_options(params: Parameters, args) -> Parameters:
     contact = getattr(args, "contact", None)
     if contact == "profile":
         params = params.with_profile(profile_contact(args))
-        params.contact_table()  # the profiles read and the geometry computed: errors now
+        try:  # the profiles read and the geometry computed: errors now
+            params.contact_table()
+        except ParameterError as exc:  # named by the options of the profiles it names
+            flags = _options_naming(str(exc), args)
+            if not flags:
+                raise
+            raise ParameterError(f"{', '.join(flags)}: {exc}") from None
         ignored = [f for f in profile_options_given(args)
                    if f not in ("--conical-table", "--smoothing", "--table-range")]
         if getattr(args, "conical_table", False) and ignored:

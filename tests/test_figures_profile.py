@@ -62,6 +62,14 @@ def test_bad_profile_options_are_refused_or_warned_about(tmp_path, capsys):
     assert figures.main(["--quick", "--only", FIGURE, "--out", str(out), "--contact",
                          "profile", "--table-range", "nan"]) == 2
     assert capsys.readouterr().err == "error: --table-range: a finite number of mm, got 'nan'\n"
+    # a profile that cannot make the geometry: the error names the option that gave it
+    assert figures.main(["--quick", "--only", FIGURE, "--out", str(out), "--contact",
+                         "profile", "--rail", "circle:5"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: --rail: profile contact: left rail circle:5:"), err
+    assert figures.main(["--quick", "--only", FIGURE, "--out", str(out), "--contact",
+                         "profile", "--rail-right", "circle:5"]) == 2
+    assert capsys.readouterr().err.startswith("error: --rail-right: profile contact: right ")
     assert not out.exists() or not any(out.iterdir())
 
 
