@@ -82,16 +82,21 @@ def _folder_of(tmp_path, settings: dict):
     return out
 
 
+def _settings(profile: ProfileContact) -> dict:
+    """The report settings of a quick paper-equations run on ``profile``."""
+    return report.settings(True, "paper", "profile",
+                           Parameters(profile=profile).profile_record())
+
+
 def test_a_geometry_is_compared_by_its_points_not_its_names(tmp_path):
     smoother = ProfileContact(smoothing_mm=1.0)
-    then = report.settings(True, "paper", "profile", smoother)
+    then = _settings(smoother)
     out = _folder_of(tmp_path, then)
     # the same points by other names: 60E1 is UIC60, built-in names in any case
     same = ProfileContact("s1002", "S1002", "UIC60", "uic60", smoothing_mm=1.0)
-    assert report.existing(out, ["fig11"], report.settings(True, "paper", "profile", same))
+    assert report.existing(out, ["fig11"], _settings(same))
     # the default geometry by other names records no geometry, as the default does
-    assert "profile" not in report.settings(True, "paper", "profile",
-                                            ProfileContact(rail_left="UIC60"))
+    assert "profile" not in _settings(ProfileContact(rail_left="UIC60"))
     # a file of another content under the same name: refused, saying so
     edited = copy.deepcopy(then)
     edited["profile"]["sha256"]["wheel_left"] = "0" * 64
@@ -101,12 +106,10 @@ def test_a_geometry_is_compared_by_its_points_not_its_names(tmp_path):
 
 
 def test_the_table_range_of_a_conical_table_is_named():
-    text = report.contact_text(report.settings(
-        True, "paper", "profile", ProfileContact(conical=True, range_mm=20.0)))
+    text = report.contact_text(_settings(ProfileContact(conical=True, range_mm=20.0)))
     assert text == ("profile contact (conical (35) as a table, smoothing 0.5 mm, table "
                     "range 20 mm)")
-    sides = report.contact_text(report.settings(
-        True, "paper", "profile", ProfileContact(wheel_left="cone:0.1")))
+    sides = report.contact_text(_settings(ProfileContact(wheel_left="cone:0.1")))
     assert "cone:0.1 (left) / S1002 (right) on 60E1" in sides
 
 

@@ -111,8 +111,9 @@ def _run(args) -> int:
             f"models; {'it applies' if len(given) == 1 else 'they apply'} to Figures 4 to "
             "11 only"), stacklevel=2)
     # the profiles read and their table computed with the Appendix values: errors now
-    args.profile = cli.with_profile_options(Parameters(), args).profile
-    now = report.settings(args.quick, args.equations, args.contact, args.profile)
+    params = cli.with_profile_options(Parameters(), args)
+    args.profile = params.profile
+    now = report.settings(args.quick, args.equations, args.contact, params.profile_record())
     report.existing(out, names, now)  # refuses a report it cannot merge into, before all
     with cli.owned_folder(out, "figures"):
         old = report.existing(out, names, now)  # again: the folder is ours now

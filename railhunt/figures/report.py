@@ -20,37 +20,39 @@ from pathlib import Path
 from railhunt.figures.cases import ALL, FIG4_TITLE, FIGURES, MODELS, NONLINEAR, fig4_grid_text
 from railhunt.figures.claims import Claim
 from railhunt.model import kernels
-from railhunt.model.params import ParameterError
+from railhunt.model.params import ParameterError, Parameters
 
 REPORT = "report.md"
 RECORD = "report.json"
 FORMAT = 1
 
 
-def settings(quick: bool, equations: str, contact: str = "tread", profile=None) -> dict:
+def settings(quick: bool, equations: str, contact: str = "tread",
+             profile: dict | None = None) -> dict:
     """What must agree for two runs' figures to share a report (the contact model only
     where it is not the paper's tread contact, and the profile geometry only where it is
     not the default S1002 on 60E1, so earlier records still merge); ``profile``: the
-    :class:`railhunt.wheelrail.vehicle.ProfileContact` of ``--contact profile``."""
+    record of ``--contact profile``'s geometry (``Parameters.profile_record()``: its
+    spec and its profiles' digests, since a file's name does not say what is in it)."""
     out = {"quick": quick, "equations": equations,
            "model_hash": kernels.manifest()["source_hash"]}
     if contact != "tread":
         out["contact"] = contact
     if profile is not None and not _default_geometry(profile):
-        geometry = profile.describe()
-        if not profile.conical:  # a file's name does not say what is in it
-            geometry["sha256"] = profile.digests()
-        out["profile"] = geometry
+        out["profile"] = profile
     return out
 
 
-def _default_geometry(profile) -> bool:
-    """Whether ``profile`` is S1002 on 60E1 with the default smoothing and range,
-    whatever it was called ("UIC60", a file of the same points)."""
-    default = type(profile)()
-    return ((profile.smoothing_mm, profile.range_mm, profile.conical)
-            == (default.smoothing_mm, default.range_mm, default.conical)
-            and not profile.conical and profile.digests() == default.digests())
+#: what makes a profile geometry the same as another (its names aside)
+_GEOMETRY_KEYS = ("geometry", "smoothing_mm", "range_mm", "sha256")
+
+
+def _default_geometry(record: dict) -> bool:
+    """Whether the geometry ``record`` is S1002 on 60E1 with the default smoothing and
+    range, whatever it was called ("UIC60", a file of the same points)."""
+    from railhunt.wheelrail.vehicle import ProfileContact
+    default = Parameters(profile=ProfileContact()).profile_record()
+    return all(record.get(k) == default.get(k) for k in _GEOMETRY_KEYS)
 
 
 #: what names a geometry's profiles, not what they are (their digests say that)

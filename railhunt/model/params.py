@@ -447,15 +447,25 @@ class Parameters:
         preset they started from (``"friction"``: "dry", "wet" or None)."""
         out: dict = {n: ("inf" if math.isinf(v) else v) for n, v in self.values.items()}
         out["friction"] = self.friction
-        if self.profile is not None:  # the spec: the same for every point of a study
-            out["profile"] = self.profile.describe()
-            if not self.profile.conical:  # the profiles' contents, whatever the files
-                table = self.__dict__.get("_table")  # hold later: those it was built from
-                try:
-                    out["profile"]["sha256"] = (table.digests() if table is not None
-                                                else self.profile.digests())
-                except ValueError:  # unreadable: the table reports it where it is built
-                    pass
+        if self.profile is not None:
+            out["profile"] = self.profile_record()
+        return out
+
+    def profile_record(self) -> dict | None:
+        """What a result records of the profile contact (None without one): its spec,
+        the same for every point of a study, and the SHA-256 of each profile's points
+        (whatever the files are called): those the table was built from where it is
+        built (a file may change later), else read now."""
+        if self.profile is None:
+            return None
+        out = self.profile.describe()
+        if not self.profile.conical:
+            table = self.__dict__.get("_table")
+            try:
+                out["sha256"] = (table.digests() if table is not None
+                                 else self.profile.digests())
+            except ValueError:  # unreadable: the table reports it where it is built
+                pass
         return out
 
     def given(self) -> dict[str, float]:
