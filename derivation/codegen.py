@@ -16,8 +16,8 @@ import json
 import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor
-from itertools import product
 from importlib.metadata import version
+from itertools import product
 from pathlib import Path
 
 import jinja2
@@ -25,6 +25,7 @@ import jinja2
 from derivation import latex
 from derivation.lowering import LoweredModule, lower
 from derivation.model import CONE_CONTACTS, CREEPS, DOFS, EQUATIONS, build_model
+from derivation.outline import WHEELSET_ARGS
 from derivation.params import CURVE_RADIUS, KERNEL_PARAMS
 from railhunt.model.sourcehash import DERIVATION_DIR, GENERATED_DIR, file_hash, source_hash
 
@@ -77,7 +78,20 @@ def kernel_table(m: LoweredModule) -> list[dict]:
     ]
     for k in table:
         k["core_args"] = k["args"].replace("x, p, ", "x, p, law, ", 1)
+        # the wheelset kernel: the same arguments and the wheelset's state indices
+        k["wheelset"] = m.wheelset.get(k["name"])
+        # the operations of its code: its own and its wheelset kernel's (run per wheelset)
+        k["ops"] = k["src"].n_ops + (k["wheelset"].n_ops if k["wheelset"] else 0)
     return table
+
+
+def wheelset_call(args: str, kernel: str) -> list[str]:
+    """The lines of a model kernel that add every wheelset's contact part: a loop over
+    the rows of ``WHEELSETS`` calling the wheelset kernel ``kernel`` with ``args`` and
+    the wheelset's state indices (run-time values: literal indices would make numba
+    compile the wheelset kernel once per wheelset)."""
+    index = ", ".join(f"WHEELSETS[k, {c}]" for c in range(4))
+    return ["for k in range(WHEELSETS.shape[0]):", f"    {kernel}({args}, {index})"]
 
 
 def entry_points(m: LoweredModule) -> list[dict]:
@@ -93,15 +107,65 @@ def entry_points(m: LoweredModule) -> list[dict]:
             for contact in m.contacts for k in kernel_table(m)]
 
 
+def wheelset_functions(m: LoweredModule) -> list[dict]:
+    """The wheelset kernels of a lowered part: function name, arguments, kernel, source
+    (``_wheelset_<kernel>``, with ``_profile`` for the profile law)."""
+    profile = m.contact == "profile"
+    tag = "_profile" if profile else ""
+    index = ", ".join(WHEELSET_ARGS)
+    return [{"function": f"_wheelset_{k['name']}{tag}", "name": k["name"] + tag,
+             "args": f"{k['args'] if profile else k['core_args']}, {index}",
+             "src": k["wheelset"]} for k in kernel_table(m) if k["wheelset"]]
+
+
+def wheelset_modules(parts: dict[tuple, LoweredModule]) -> dict[tuple, str]:
+    """The shared module of each part's wheelset kernels, by the part's (equations, dof,
+    creep, contact): one per creep model and contact (the laws of (35) or the profile
+    law), and one per equation set where the sets' wheelset terms differ.
+
+    Raises:
+        ValueError: if two sizes of a model have different wheelset kernels (the
+            derivation would be wrong: a wheelset's contact does not depend on the rest).
+    """
+    groups: dict[tuple, dict[str, tuple]] = {}
+    for (equations, dof, creep, contact), m in parts.items():
+        code = tuple((f["function"], f["src"]) for f in wheelset_functions(m))
+        seen = groups.setdefault((creep, contact), {}).setdefault(equations, code)
+        if seen != code:
+            raise ValueError(f"the {dof}-DOF {creep} {equations} model's wheelset kernels "
+                             "differ from its other sizes'")
+    names = {}
+    for (creep, contact), by_equations in groups.items():
+        one = len(set(by_equations.values())) == 1
+        for equations in by_equations:
+            names[(creep, contact, equations)] = (
+                f"wheelset_{creep}" + ("" if one or equations == "paper" else f"_{equations}")
+                + ("_profile" if contact == "profile" else ""))
+    return {key: names[(key[2], key[3], key[0])] for key in parts}
+
+
+def render_wheelsets(env: jinja2.Environment, m: LoweredModule, models: list[str]) -> str:
+    """The shared module of the wheelset kernels of ``m`` (and of ``models``)."""
+    contact = "profile" if m.contact == "profile" else "tread or flange"
+    equations = "" if m.contact != "profile" else f", {m.equations} equations"
+    return env.get_template("wheelsets.py.j2").render(
+        header=header(), notice=NOTICE, creep=m.creep, contact=contact, equations=equations,
+        models=models, kernels=wheelset_functions(m))
+
+
 def render_module(env: jinja2.Environment, m: LoweredModule, pm: LoweredModule,
-                  digest: str) -> str:
-    """The module of a model: ``m`` the laws of (35), ``pm`` the profile law's kernels."""
+                  digest: str, wheelsets: tuple[str, str]) -> str:
+    """The module of a model: ``m`` the laws of (35), ``pm`` the profile law's kernels;
+    ``wheelsets`` the shared modules of their wheelset kernels."""
+    imports = [(module, [f["function"] for f in wheelset_functions(part)])
+               for module, part in zip(wheelsets, (m, pm))]
     return env.get_template("kernels.py.j2").render(
         header=header(), notice=NOTICE, m=m, pm=pm, n_states=len(m.state_names),
+        wheelset_imports=imports,
         kernels=kernel_table(m), entries=entry_points(m), source_hash=digest,
         profile_kernels=kernel_table(pm), contacts=m.contacts + pm.contacts,
         pattern_lines=_pattern_lines(m), profile_pattern_lines=_pattern_lines(pm),
-        laws=[(c, CONE_CONTACTS.index(c)) for c in m.contacts])
+        laws=[(c, CONE_CONTACTS.index(c)) for c in m.contacts], wheelset_call=wheelset_call)
 
 
 def _pattern_lines(m: LoweredModule, per_line: int = 8) -> list[str]:
@@ -157,11 +221,15 @@ def generate(out_dir: Path = GENERATED_DIR, log=print) -> list[Path]:
     modules, written = {}, []
     specs = list(product(EQUATIONS, DOFS, CREEPS))
     # each model in two parts: the laws of (35) (contact None) and the profile law
-    parts = _lower_all([(*spec, contact) for spec in specs for contact in (None, "profile")])
-    # (zip takes the two parts of each model from the one iterator, in order)
-    for (equations, dof, creep), lowered, profile in zip(specs, parts, parts):
+    keys = [(*spec, contact) for spec in specs for contact in (None, "profile")]
+    parts = dict(zip(keys, _lower_all(keys)))
+    shared = wheelset_modules(parts)
+    for (equations, dof, creep) in specs:
+        lowered, profile = parts[(equations, dof, creep, None)], parts[
+            (equations, dof, creep, "profile")]
         path = out_dir / f"{lowered.name}.py"
-        _write(path, render_module(env, lowered, profile, digest))
+        uses = (shared[(equations, dof, creep, None)], shared[(equations, dof, creep, "profile")])
+        _write(path, render_module(env, lowered, profile, digest, uses))
         written.append(path)
         modules[lowered.name] = {
             "file": path.name, "sha256": file_hash(path), "dof": dof, "creep": creep,
@@ -169,17 +237,27 @@ def generate(out_dir: Path = GENERATED_DIR, log=print) -> list[Path]:
             "states": list(lowered.state_names), "params": params,
             "creep_outputs": list(lowered.creep_names),
             "creep_norms": list(lowered.norm_names),
-            "operations": {k["name"]: k["src"].n_ops for k in kernel_table(lowered)},
-            "operations_profile": {k["name"]: k["src"].n_ops for k in kernel_table(profile)},
+            "operations": {k["name"]: k["ops"] for k in kernel_table(lowered)},
+            "operations_profile": {k["name"]: k["ops"] for k in kernel_table(profile)},
             "jacobian_nonzeros": lowered.n_jacobian_nonzeros,
             "jacobian_nonzeros_profile": profile.n_jacobian_nonzeros,
+            "wheelsets": list(uses),
         }
         log(f"  {path.name}: " + ", ".join(
             f"{name} {ops}" for name, ops in modules[lowered.name]["operations"].items())
             + " ops")
+    wheelsets = {}
+    for name in sorted(set(shared.values())):
+        keys_of = [key for key in keys if shared[key] == name]
+        path = out_dir / f"{name}.py"
+        models = [parts[(*key[:3], None)].name for key in keys_of]
+        _write(path, render_wheelsets(env, parts[keys_of[0]], models))
+        written.append(path)
+        wheelsets[name] = {"file": path.name, "sha256": file_hash(path), "models": models}
+        log(f"  {path.name}: the wheelset kernels of {len(keys_of)} models")
     init = out_dir / "__init__.py"
     _write(init, env.get_template("package_init.py.j2").render(
-        header=header(), notice=NOTICE, modules=sorted(modules)))
+        header=header(), notice=NOTICE, modules=sorted(modules) + sorted(wheelsets)))
     tex = out_dir / LATEX_DOCUMENT
     _write(tex, latex.document(21, "nonlinear"))
     tex_flange = out_dir / LATEX_FLANGE_DOCUMENT
@@ -192,6 +270,7 @@ def generate(out_dir: Path = GENERATED_DIR, log=print) -> list[Path]:
                          "default": CURVE_RADIUS.default, "source": CURVE_RADIUS.source,
                          "meaning": CURVE_RADIUS.meaning},
         "modules": modules,
+        "wheelsets": wheelsets,
     }
     man = out_dir / MANIFEST
     _write(man, json.dumps(manifest, indent=1, sort_keys=True) + "\n")

@@ -12,8 +12,7 @@ Stages, each with its input and output:
 
    a. :func:`total_derivatives` -- (intermediates, outputs, variables) -> (derivative
       intermediates ``d_<m>__<var>``, sparse entries): every partial derivative by the
-      chain rule; the Jacobian ``df/dx`` (:func:`jacobian_entries`), ``df/dp`` and
-      ``d(J v)/dp``.
+      chain rule; the Jacobian ``df/dx``, ``df/dp`` and ``d(J v)/dp``.
    b. :func:`tangent` -- (intermediates, outputs, direction) -> (tangent intermediates
       ``d<u>_<m>``, directional derivatives): forward-mode propagation along a
       symbolic direction ``u``. Applied twice (``u``, then ``v``) it gives the
@@ -25,7 +24,11 @@ Stages, each with its input and output:
    no branch is evaluated outside its condition), and prints every assignment as a
    Python/numba statement, each shared subexpression just before its first use.
 4. :func:`lower` -- ModelDescription -> :class:`LoweredModule`: plain strings and
-   numbers (no SymPy objects) for the templates.
+   numbers (no SymPy objects) for the templates. It first splits the model
+   (:func:`derivation.outline.split`): each wheelset's contact terms are lowered once,
+   as the kernels of one wheelset that add into ``out`` at its state indices, and the
+   model's kernels hold the rest and call them per wheelset; stages 2-3 run on both
+   parts alike (:func:`_forms`).
 
 A model that carries every contact law (``contact=None``) has one more input besides
 the states and parameters: the law (:data:`derivation.model.LAW`), an argument of
@@ -36,6 +39,7 @@ law alone.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -217,11 +221,6 @@ def total_derivatives(intermediates: list[Intermediate], outputs: list[sp.Expr],
     return derivs, entries
 
 
-def jacobian_entries(model: ModelDescription) -> tuple[list[Intermediate], list[JacobianEntry]]:
-    """The exact Jacobian ``df/dx`` through the intermediates (stage 2a in the states)."""
-    return total_derivatives(list(model.intermediates), list(model.residual), model.states)
-
-
 def direction_symbols(name: str, n: int) -> tuple[sp.Symbol, ...]:
     """``name0 .. name{n-1}``: the components of a direction argument of a kernel."""
     return tuple(sp.Symbol(f"{name}{i}", real=True) for i in range(n))
@@ -280,6 +279,8 @@ class KernelSource:
         n_ops: operation count of all assignments (SymPy ``count_ops``).
         zero_fill: the statement that zeroes ``out`` before the outputs (sparse
             outputs), or "".
+        calls: statements after the outputs that add the wheelsets' contact terms
+            (calls of the wheelset kernel, :mod:`derivation.outline`), or none.
     """
 
     inputs: tuple[str, ...]
@@ -288,11 +289,13 @@ class KernelSource:
     outputs: tuple[str, ...]
     n_ops: int
     zero_fill: str
+    calls: tuple[str, ...] = ()
 
 
 def schedule(model: ModelDescription, targets: list[tuple[str, sp.Expr]],
              available: list[Intermediate], zero_fill: str = "",
-             vectors: tuple[tuple[str, tuple[sp.Symbol, ...]], ...] = ()) -> KernelSource:
+             vectors: tuple[tuple[str, tuple[sp.Symbol, ...]], ...] = (),
+             state_refs: tuple[str, ...] | None = None, assign: str = "=") -> KernelSource:
     """Stage 3: order, prune, CSE and print the assignments that compute ``targets``.
 
     Args:
@@ -300,6 +303,9 @@ def schedule(model: ModelDescription, targets: list[tuple[str, sp.Expr]],
         available: intermediates (in evaluation order) the targets may use.
         zero_fill: the statement zeroing ``out`` first ("" for dense outputs).
         vectors: further array arguments (name, component symbols), e.g. directions.
+        state_refs: the index of each state (and vector component) in its array as
+            printed (the wheelset kernel's index arguments); None: its position.
+        assign: the outputs' assignment operator ("+=" adds to ``out``).
     """
     by_symbol = {m.symbol: m for m in available}
     needed: set[sp.Symbol] = set()
@@ -350,22 +356,24 @@ def schedule(model: ModelDescription, targets: list[tuple[str, sp.Expr]],
     for s in pending(sp.Tuple(*out_exprs)):
         cse_lines.append(f"{s.name} = {print_expr(rep_expr[s])}")
         assigned.append(rep_expr[s])
-    out_lines = tuple(f"{lhs} = {print_expr(e)}" for (lhs, _), e in zip(targets, out_exprs))
+    out_lines = tuple(f"{lhs} {assign} {print_expr(e)}"
+                      for (lhs, _), e in zip(targets, out_exprs))
     assigned += out_exprs
     ops = sum(sp.count_ops(e) for e in assigned)
 
     used = set().union(*(e.free_symbols for e in assigned))
+    refs = state_refs or tuple(str(i) for i in range(len(model.states)))
     inputs = []
     for i, s in enumerate(model.states):
         if s in used:
-            inputs.append(f"{s.name} = x[{i}]")
+            inputs.append(f"{s.name} = x[{refs[i]}]")
     last = len(model.params) - 1
     for j, s in enumerate(model.params):
         if s in used:
             # the speed is the last element: a profile table sits before it
             inputs.append(f"{s.name} = p[p.shape[0] - 1]" if j == last else f"{s.name} = p[{j}]")
     for array, symbols in vectors:
-        inputs += [f"{s.name} = {array}[{i}]" for i, s in enumerate(symbols) if s in used]
+        inputs += [f"{s.name} = {array}[{refs[i]}]" for i, s in enumerate(symbols) if s in used]
     return KernelSource(tuple(inputs), tuple(inter_lines), tuple(cse_lines), out_lines,
                         int(ops), zero_fill)
 
@@ -394,51 +402,92 @@ class LoweredModule:
     djvdp: KernelSource
     n_jacobian_nonzeros: int
     jacobian_pattern: tuple[tuple[int, int], ...]
+    #: the wheelset kernel of each kernel but beta and creep_norms, by kernel name
+    wheelset: dict[str, KernelSource]
+    #: each wheelset's four state indices, as the wheelset kernel takes them
+    wheelsets: tuple[tuple[int, int, int, int], ...]
 
 
 _ZERO_VECTOR = "out[:] = 0.0"
 _ZERO_MATRIX = "out[:, :] = 0.0"
 
 
-def _matrix_targets(entries: list[JacobianEntry]) -> list[tuple[str, sp.Expr]]:
-    return [(f"out[{e.row}, {e.col}]", e.expr) for e in entries]
+def _forms(model: ModelDescription, inter: list[Intermediate], outputs: list[sp.Expr],
+           rows: tuple[str, ...] | None = None, state_refs: tuple[str, ...] | None = None
+           ) -> tuple[dict[str, KernelSource], list[JacobianEntry]]:
+    """The residual, jacobian, B, C, dfdp and djvdp kernels of ``outputs`` (one per row)
+    in ``model.states``, and the Jacobian's entries.
 
+    ``rows`` and ``state_refs`` None: the model's kernels (rows and columns by position,
+    outputs written into a zeroed ``out``); else the printed index of each output row
+    and state, and the outputs are added to ``out`` (the wheelset kernel,
+    :mod:`derivation.outline`).
+    """
+    add = rows is not None
+    rows = rows or tuple(str(r) for r in range(len(outputs)))
+    refs = state_refs or tuple(str(c) for c in range(len(model.states)))
+    zero_vector, zero_matrix = ("", "") if add else (_ZERO_VECTOR, _ZERO_MATRIX)
+    opts = {"state_refs": state_refs, "assign": "+=" if add else "="}
 
-def _vector_targets(exprs) -> list[tuple[str, sp.Expr]]:
-    return [(f"out[{k}]", e) for k, e in enumerate(exprs) if e != 0]
+    def by_state(entries):
+        return [(f"out[{rows[e.row]}, {refs[e.col]}]", e.expr) for e in entries]
+
+    def by_param(entries):
+        return [(f"out[{rows[e.row]}, {e.col}]", e.expr) for e in entries]
+
+    def vector(exprs):
+        return [(f"out[{rows[k]}]", e) for k, e in enumerate(exprs) if e != 0 or not add]
+
+    states = model.states
+    out = {}
+    derivs, entries = total_derivatives(inter, outputs, states)
+    out["residual"] = schedule(model, vector(outputs), inter, **opts)
+    out["jacobian"] = schedule(model, by_state(entries), inter + derivs,
+                               zero_fill=zero_matrix, **opts)
+    n = len(states)
+    u, v, w = (direction_symbols(name, n) for name in "uvw")
+    # forward mode through the intermediates: f -> f'[u] -> B(u, v) -> C(u, v, w)
+    du, f_u = tangent(inter, outputs, dict(zip(states, u)), "u")
+    dv, f_uv = tangent(inter + du, f_u, dict(zip(states, v)), "v")
+    dw, f_uvw = tangent(inter + du + dv, f_uv, dict(zip(states, w)), "w")
+    nonzero = [(lhs, e) for lhs, e in vector(f_uv) if e != 0]
+    out["B"] = schedule(model, nonzero, inter + du + dv, zero_fill=zero_vector,
+                        vectors=(("u", u), ("v", v)), **opts)
+    nonzero = [(lhs, e) for lhs, e in vector(f_uvw) if e != 0]
+    out["C"] = schedule(model, nonzero, inter + du + dv + dw, zero_fill=zero_vector,
+                        vectors=(("u", u), ("v", v), ("w", w)), **opts)
+    dp_inter, dp_entries = total_derivatives(inter, outputs, model.params)
+    out["dfdp"] = schedule(model, by_param(dp_entries), inter + dp_inter,
+                           zero_fill=zero_matrix, **opts)
+    # J v is the tangent along v; its parameter derivatives go through the tangents too
+    jv_inter, jv = tangent(inter, outputs, dict(zip(states, v)), "v")
+    djv_inter, djv_entries = total_derivatives(inter + jv_inter, jv, model.params)
+    out["djvdp"] = schedule(model, by_param(djv_entries), inter + jv_inter + djv_inter,
+                            zero_fill=zero_matrix, vectors=(("v", v),), **opts)
+    return out, entries
 
 
 def lower(model: ModelDescription) -> LoweredModule:
-    """Run stages 1-3 on ``model``."""
+    """Run stages 1-3 on ``model``: its kernels without the wheelsets' contact parts,
+    which one wheelset kernel adds at each wheelset (:mod:`derivation.outline`)."""
+    from derivation.outline import WHEELSET_ARGS, WHEELSET_ROWS, needed, split
+
     check_symbols(model)
     inter = list(model.intermediates)
-    derivs, entries = jacobian_entries(model)
-    residual = schedule(model, [(f"out[{r}]", e) for r, e in enumerate(model.residual)], inter)
-    jacobian = schedule(model, _matrix_targets(entries), inter + derivs, zero_fill=_ZERO_MATRIX)
+    part = split(model)
+    rest = list(part.residual)
+    kernels, entries = _forms(model, needed(inter, rest), rest)
+    wheel = dataclasses.replace(model, states=part.states)
+    helpers, wheel_entries = _forms(wheel, needed(list(part.intermediates), part.outputs),
+                                    list(part.outputs), WHEELSET_ROWS, WHEELSET_ARGS)
     beta = schedule(model, [(f"out[{k}]", e) for k, e in enumerate(model.creep_outputs)], inter)
     norms = schedule(model, [(f"out[{k}]", e) for k, e in enumerate(model.norm_outputs)], inter)
-
-    n = len(model.states)
-    u, v, w = (direction_symbols(name, n) for name in "uvw")
-    # forward mode through the intermediates: f -> f'[u] -> B(u, v) -> C(u, v, w)
-    du, f_u = tangent(inter, list(model.residual), dict(zip(model.states, u)), "u")
-    dv, f_uv = tangent(inter + du, f_u, dict(zip(model.states, v)), "v")
-    dw, f_uvw = tangent(inter + du + dv, f_uv, dict(zip(model.states, w)), "w")
-    B = schedule(model, _vector_targets(f_uv), inter + du + dv, zero_fill=_ZERO_VECTOR,
-                 vectors=(("u", u), ("v", v)))
-    C = schedule(model, _vector_targets(f_uvw), inter + du + dv + dw, zero_fill=_ZERO_VECTOR,
-                 vectors=(("u", u), ("v", v), ("w", w)))
-
-    dp_inter, dp_entries = total_derivatives(inter, list(model.residual), model.params)
-    dfdp = schedule(model, _matrix_targets(dp_entries), inter + dp_inter,
-                    zero_fill=_ZERO_MATRIX)
-    # J v is the tangent along v; its parameter derivatives go through the tangents too
-    jv_inter, jv = tangent(inter, list(model.residual), dict(zip(model.states, v)), "v")
-    djv_inter, djv_entries = total_derivatives(inter + jv_inter, jv, model.params)
-    djvdp = schedule(model, _matrix_targets(djv_entries), inter + jv_inter + djv_inter,
-                     zero_fill=_ZERO_MATRIX, vectors=(("v", v),))
+    pattern = {(e.row, e.col) for e in entries}
+    for ws in part.wheelsets:  # the wheelset kernel's rows are its rates' (iyd, ipsid)
+        pattern |= {(ws[2 + e.row], ws[e.col]) for e in wheel_entries}
     return LoweredModule(model.name, model.dof, model.creep, model.equations, model.contact,
                          model.contacts, model.state_names,
-                         model.param_names, model.creep_names, model.norm_names, residual,
-                         jacobian, beta, norms, B, C, dfdp, djvdp,
-                         len(entries), tuple((e.row, e.col) for e in entries))
+                         model.param_names, model.creep_names, model.norm_names,
+                         kernels["residual"], kernels["jacobian"], beta, norms, kernels["B"],
+                         kernels["C"], kernels["dfdp"], kernels["djvdp"],
+                         len(pattern), tuple(sorted(pattern)), helpers, part.wheelsets)

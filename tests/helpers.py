@@ -9,6 +9,7 @@ import importlib
 import os
 import signal
 import subprocess
+import types
 from pathlib import Path
 
 import numpy as np
@@ -126,12 +127,22 @@ def interpreted(k: kernels.Kernels, kind: str):
     kernel of a 14 to 21-DOF model)."""
     module = importlib.import_module(f"generated.{k.name}")
     if k.contact == "profile":
-        return getattr(module, f"{kind}_profile").py_func
-    shared, law = getattr(module, f"_{kind}").py_func, module.CONTACTS.index(k.contact)
+        return _run_by_python(module, f"{kind}_profile")
+    shared, law = _run_by_python(module, f"_{kind}"), module.CONTACTS.index(k.contact)
 
     def kernel(x, p, *rest):
         return shared(x, p, law, *rest)
     return kernel
+
+
+def _run_by_python(module, name: str):
+    """The Python function of compiled function ``name`` of ``module``, calling the
+    Python functions of the module's wheelset kernels (``_wheelset_*``) too."""
+    fn = getattr(module, name).py_func
+    scope = dict(fn.__globals__)
+    scope.update((key, value.py_func) for key, value in vars(module).items()
+                 if key.startswith("_wheelset_"))
+    return types.FunctionType(fn.__code__, scope, fn.__name__, fn.__defaults__)
 
 
 def random_params(rng: np.random.Generator, tangent: bool = False,

@@ -159,11 +159,12 @@ def test_check_plot_path_is_shared(tmp_path):
 # --- non-finite kernel output is a failed point with a reason -----------------------
 
 def test_overflowing_jacobian_is_a_failed_point(capsys):
-    code, out, err = run(critical.main, ["--set", "f11=1e308"], capsys)
+    # f12 = 1e308: the residual stays finite at the start, its Jacobian does not
+    code, out, err = run(critical.main, ["--set", "f12=1e308"], capsys)
     assert code == 2 and out == ""
     assert err.startswith("error: the model's Jacobian is not finite") and err.count("\n") == 1
     with pytest.raises(NonFiniteError):
-        critical.critical_speed(params={"f11": 1e308})
+        critical.critical_speed(params={"f12": 1e308})
 
 
 def test_eigenvalues_are_not_taken_of_a_non_finite_jacobian():

@@ -53,6 +53,7 @@ _DEFINERS = {"njit", "jit", "cfunc", "vectorize", "guvectorize", "register_jitab
 _OWN_DEFINERS = {"_entry", "_on_first_call"}
 _NUMBA_IMPORT = re.compile(r"^[ \t]*from numba(?:\.\w+)* import (\([^)]*\)|[^\n]*)", re.M)
 _IMPORTS = re.compile(r"^[ \t]*from (railhunt(?:\.\w+)*) import (\([^)]*\)|[^\n]*)", re.M)
+_GENERATED_IMPORTS = re.compile(r"^[ \t]*from generated\.(\w+) import", re.M)
 
 
 def _within(path: Path, folder: Path) -> bool:
@@ -99,19 +100,24 @@ def compiled_sources() -> tuple[Path, ...]:
 
 def _imported(source: Path) -> set[Path]:
     """The railhunt files ``source`` imports names from (a module, or the module a name
-    of ``from railhunt.x import name`` is)."""
+    of ``from railhunt.x import name`` is), and the generated modules it imports names
+    from (a model's wheelset kernels)."""
     found: set[Path] = set()
-    for module, names in _IMPORTS.findall(source.read_text(encoding="utf-8")):
+    text = source.read_text(encoding="utf-8")
+    for module, names in _IMPORTS.findall(text):
         targets = [module] + [f"{module}.{n}" for n in re.findall(r"\w+", names)]
         found.update(t for t in map(_module_file, targets) if t is not None)
+    found.update(path for path in (GENERATED_DIR / f"{name}.py"
+                                   for name in _GENERATED_IMPORTS.findall(text))
+                 if path.is_file())
     return found
 
 
 def _hash(files) -> str:
-    """One hash of railhunt ``files`` (names and contents)."""
+    """One hash of railhunt's and generated ``files`` (names and contents)."""
     h = hashlib.sha256()
     for f in files:
-        h.update(f.relative_to(PACKAGE_DIR).as_posix().encode() + b"\0")
+        h.update(f.relative_to(PACKAGE_DIR.parent).as_posix().encode() + b"\0")
         h.update(f.read_bytes() + b"\0")
     return h.hexdigest()
 
@@ -124,8 +130,9 @@ def group_hash() -> str:
 
 @lru_cache(maxsize=None)
 def imports_hash(py_file: str) -> str:
-    """One hash of the railhunt modules ``py_file`` (a generated module) imports names
-    from, and of those their own railhunt imports name (compiled into its kernels)."""
+    """One hash of the railhunt and generated modules ``py_file`` (a generated module)
+    imports names from, and of those their own imports name (compiled into its kernels:
+    the profile law's table reader, a model's wheelset kernels)."""
     found: set[Path] = set()
     todo = [Path(py_file)]
     while todo:

@@ -80,7 +80,7 @@ def check_manifest(generated_dir: Path = GENERATED_DIR,
                 "generated/ is stale: the derivation sources changed since the kernels "
                 f"were generated (manifest {str(manifest.get('source_hash'))[:12]}, "
                 f"sources {current[:12]}): {REGENERATE}")
-    for name, entry in manifest.get("modules", {}).items():
+    for name, entry in {**manifest.get("modules", {}), **manifest.get("wheelsets", {})}.items():
         module_path = generated_dir / entry["file"]
         if not module_path.is_file():
             raise StaleKernelsError(f"{module_path} is missing: {REGENERATE}")

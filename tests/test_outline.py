@@ -1,0 +1,80 @@
+"""The wheelsets' contact terms as one kernel of a wheelset (derivation.outline): the
+split, its check, the shared modules and their place in the compiled code's stamp.
+
+That the model's kernels (the rest plus the wheelset kernel at each wheelset) are the
+model's derivatives is checked where every kernel is: against the symbolic model
+(test_derivation), finite differences and the interpreted forms (test_derivatives)."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import json
+
+import pytest
+import sympy as sp
+
+from derivation.model import build_model
+from derivation.outline import WheelsetMismatchError, split
+from railhunt.model import jitcache
+from railhunt.model.sourcehash import GENERATED_DIR
+
+
+def test_the_contact_part_is_one_wheelsets_and_the_rest_keeps_the_other_terms():
+    model = build_model(6, "nonlinear", contact=None)
+    part = split(model)
+    names = [s.name for s in part.states]
+    assert names == ["y_w11", "psi_w11", "y_w11_dot", "psi_w11_dot"]
+    assert part.wheelsets == ((0, 1, 6, 7), (2, 3, 8, 9))
+    # the contact part uses wheelset 11's states and intermediates only
+    own = set(part.states) | {m.symbol for m in part.intermediates}
+    for e in part.outputs:
+        assert e != 0
+        assert e.free_symbols & set(model.states) <= set(part.states)
+        assert e.free_symbols <= own | set(model.params)
+    # each acceleration row of a wheelset is its rest plus its contact part, nothing lost
+    for row in (6, 7):
+        moved = sp.expand(model.residual[row] - part.residual[row])
+        assert sp.expand(moved - part.outputs[row - 6]) == 0
+    # the bodies' rows are not touched
+    for row in range(10, 12):
+        assert part.residual[row] == model.residual[row]
+
+
+def test_a_wheelset_whose_contact_terms_differ_stops_the_generation():
+    model = build_model(6, "nonlinear", contact=None)
+    changed = tuple(dataclasses.replace(m, expr=2 * m.expr) if m.symbol.name == "Fs_Lx12"
+                    else m for m in model.intermediates)
+    with pytest.raises(WheelsetMismatchError, match="wheelset 12: Fs_Lx12 is not Fs_Lx11"):
+        split(dataclasses.replace(model, intermediates=changed))
+
+
+def test_every_model_calls_the_shared_wheelset_kernels_of_its_law():
+    manifest = json.loads((GENERATED_DIR / "manifest.json").read_text())
+    shared = manifest["wheelsets"]
+    for name, entry in manifest["modules"].items():
+        cone, profile = entry["wheelsets"]
+        assert cone == f"wheelset_{entry['creep']}"
+        assert profile.startswith(f"wheelset_{entry['creep']}") and profile.endswith("_profile")
+        assert name in shared[cone]["models"] and name in shared[profile]["models"]
+    module = importlib.import_module("generated.dof20_polach")
+    wheelsets = importlib.import_module("generated.wheelset_polach")
+    assert module._wheelset_jacobian is wheelsets._wheelset_jacobian
+    assert module.WHEELSETS.shape == (4, 4)
+
+
+def test_a_change_to_a_wheelset_module_renews_the_cache_of_the_models_using_it(
+        tmp_path, monkeypatch):
+    """A model's compiled kernels hold its wheelset kernels' code: their stamp must
+    change with the wheelset module even where the model's own file does not."""
+    monkeypatch.setattr(jitcache, "GENERATED_DIR", tmp_path)
+    monkeypatch.setattr(jitcache, "PACKAGE_DIR", tmp_path / "railhunt")
+    (tmp_path / "wheelset_x.py").write_text("A = 1\n")
+    model = tmp_path / "model_x.py"
+    model.write_text("from generated.wheelset_x import (\n    A,\n)\n")
+    jitcache.imports_hash.cache_clear()
+    before = jitcache.imports_hash(str(model))
+    (tmp_path / "wheelset_x.py").write_text("A = 2\n")
+    jitcache.imports_hash.cache_clear()
+    assert jitcache.imports_hash(str(model)) != before
+    jitcache.imports_hash.cache_clear()
