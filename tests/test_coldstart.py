@@ -266,6 +266,14 @@ def test_a_prepared_plan_is_loaded_without_compiling():
     assert warmup.cold(tasks) == []
 
 
+def test_the_search_plan_has_every_entry_point_once_and_the_march_apart():
+    tasks = [t for t in warmup.search_tasks([(6, "linear", "paper", "tread")]) if t.entries]
+    entries = [e for t in tasks for e in t.entries]
+    assert sorted(entries) == sorted(warmup.SEARCH_ENTRIES) and len(set(entries)) == len(entries)
+    (march,) = [t for t in tasks if ("railhunt.linear.march", "march") in t.entries]
+    assert not any(module.endswith(("hopfsystem", "foldsystem")) for module, _ in march.entries)
+
+
 @pytest.mark.parametrize("creep", ["linear", "nonlinear"])
 def test_the_search_plan_compiles_only_kernels_a_search_calls(creep):
     """The kernels a search of the plan's model calls (in a fresh process: loaded or

@@ -23,8 +23,11 @@ without a plan: printed at the first compile, if there is one.
 The tasks of a critical-speed search (:func:`search_tasks`) are the kernels it calls
 for each model (never ``dfdp`` or ``djvdp``, which only the sensitivities and the
 continuation use), a task per model, and the compiled entry points a search with Hopf
-points and flags uses, one task: they share compiled helpers (the march's Newton
-solver, numba's own array functions), which two processes would each compile.
+points and flags uses, in two tasks: the march with its equilibrium solver, and the Hopf
+and fold systems. They share compiled helpers (the march's Newton solver, numba's own
+array functions), which two processes each compile; since the model kernels became
+small (each wheelset's contact one compiled function), the entry points were the one
+long task that the run waited for.
 """
 
 from __future__ import annotations
@@ -112,7 +115,11 @@ def search_tasks(models) -> list[Task]:
     contact) each): their kernels and the search's entry points."""
     tasks = [Task(model=m, kinds=NONLINEAR_SEARCH_KERNELS if m[1] == "nonlinear"
                   else SEARCH_KERNELS) for m in dict.fromkeys(map(tuple, models))]
-    return tasks + [Task(entries=SEARCH_ENTRIES)]
+    # two tasks: the march (the longest compile) and the Hopf and fold systems, which
+    # share its Newton solver and numba's array functions: with one core they compile in
+    # one process, once; on two, both compile those helpers but the run waits less
+    # (the default sweep from an empty cache: 38.0 -> 34.4 s, three alternating runs)
+    return tasks + [Task(entries=SEARCH_ENTRIES[:2]), Task(entries=SEARCH_ENTRIES[2:])]
 
 
 def _loaded(task: Task) -> bool:
