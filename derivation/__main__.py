@@ -15,6 +15,7 @@ from pathlib import Path
 
 from derivation.lowering import UnknownSymbolError
 from derivation.model import CONTACTS, CREEPS, DOFS, EQUATIONS
+from derivation.outline import WheelsetMismatchError
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -47,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     from railhunt.model.kernels import StaleKernelsError
     try:
         return {"latex": _latex, "generate": _generate, "audit": _audit}[args.command](args)
-    except (UnknownSymbolError, StaleKernelsError) as exc:
+    except (UnknownSymbolError, StaleKernelsError, WheelsetMismatchError) as exc:
         print(f"error: {exc}", file=sys.stderr)
     except OSError as exc:
         where = f" {exc.filename}" if getattr(exc, "filename", None) else ""

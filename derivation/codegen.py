@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import multiprocessing
 import os
+import textwrap
 from concurrent.futures import ProcessPoolExecutor
 from importlib.metadata import version
 from itertools import product
@@ -25,7 +26,7 @@ import jinja2
 from derivation import latex
 from derivation.lowering import LoweredModule, lower
 from derivation.model import CONE_CONTACTS, CREEPS, DOFS, EQUATIONS, build_model
-from derivation.outline import WHEELSET_ARGS
+from derivation.outline import WHEELSET_ARGS, WheelsetMismatchError
 from derivation.params import CURVE_RADIUS, KERNEL_PARAMS
 from railhunt.model.sourcehash import DERIVATION_DIR, GENERATED_DIR, file_hash, source_hash
 
@@ -124,16 +125,19 @@ def wheelset_modules(parts: dict[tuple, LoweredModule]) -> dict[tuple, str]:
     law), and one per equation set where the sets' wheelset terms differ.
 
     Raises:
-        ValueError: if two sizes of a model have different wheelset kernels (the
-            derivation would be wrong: a wheelset's contact does not depend on the rest).
+        WheelsetMismatchError: if two sizes of a model have different wheelset kernels
+            (the derivation would be wrong: a wheelset's contact does not depend on the
+            rest).
     """
     groups: dict[tuple, dict[str, tuple]] = {}
     for (equations, dof, creep, contact), m in parts.items():
         code = tuple((f["function"], f["src"]) for f in wheelset_functions(m))
         seen = groups.setdefault((creep, contact), {}).setdefault(equations, code)
         if seen != code:
-            raise ValueError(f"the {dof}-DOF {creep} {equations} model's wheelset kernels "
-                             "differ from its other sizes'")
+            raise WheelsetMismatchError(
+                f"the {dof}-DOF {creep} {equations} model's wheelset kernels differ from "
+                "its other sizes': a wheelset's contact must not depend on the model's size "
+                "(derivation/model.py)")
     names = {}
     for (creep, contact), by_equations in groups.items():
         one = len(set(by_equations.values())) == 1
@@ -144,13 +148,37 @@ def wheelset_modules(parts: dict[tuple, LoweredModule]) -> dict[tuple, str]:
     return {key: names[(key[2], key[3], key[0])] for key in parts}
 
 
+def _calls(sources, name: str) -> bool:
+    """Whether any of the kernel ``sources`` uses ``name`` (a function or module)."""
+    return any(name in line for src in sources
+               for line in src.intermediates + src.cse + src.outputs)
+
+
 def render_wheelsets(env: jinja2.Environment, m: LoweredModule, models: list[str]) -> str:
     """The shared module of the wheelset kernels of ``m`` (and of ``models``)."""
     contact = "profile" if m.contact == "profile" else "tread or flange"
     equations = "" if m.contact != "profile" else f", {m.equations} equations"
+    functions = wheelset_functions(m)
+    sources = [f["src"] for f in functions]
+    # what the code holds: linear creep forces on the cones are no intermediates (they
+    # stay in the models' kernels), with the profile's geometry they are
+    what = [text for text, name in (("its creep forces", "Fs_"), ("their saturation", "c_L"),
+                                    ("their saturation", "alpha_"),
+                                    ("the flange force", "e_fl"),
+                                    ("the profile's geometry", "contact_function("))
+            if _calls(sources, name)]
+    what = list(dict.fromkeys(what))
+    text = (f"Each function adds the contact part of one wheelset ({', '.join(what)}) of a "
+            f"kernel of the models {', '.join(models)} into out at the wheelset's state "
+            "indices (iy, ipsi, iyd, ipsid: y, psi and their rates; its rows are those of "
+            "the rates, the accelerations). The models' kernels call it once per wheelset "
+            "(their WHEELSETS). Its names are those of the first wheelset (y_w11, "
+            "Fs_Lx11, ...), whatever wheelset the indices give: every wheelset's terms "
+            "are the first one's renamed, checked when they are generated.")
     return env.get_template("wheelsets.py.j2").render(
         header=header(), notice=NOTICE, creep=m.creep, contact=contact, equations=equations,
-        models=models, kernels=wheelset_functions(m))
+        text=textwrap.fill(text, 88), kernels=functions, math=_calls(sources, "math."),
+        table=_calls(sources, "contact_function("), atan=_calls(sources, "atan_ratio("))
 
 
 def render_module(env: jinja2.Environment, m: LoweredModule, pm: LoweredModule,
@@ -159,9 +187,12 @@ def render_module(env: jinja2.Environment, m: LoweredModule, pm: LoweredModule,
     ``wheelsets`` the shared modules of their wheelset kernels."""
     imports = [(module, [f["function"] for f in wheelset_functions(part)])
                for module, part in zip(wheelsets, (m, pm))]
+    text = (f"generated.{wheelsets[0]} ({' and '.join(m.contacts)}) and "
+            f"generated.{wheelsets[1]} ({' and '.join(pm.contacts)})")
+    own = [k["src"] for part in (m, pm) for k in kernel_table(part)]
     return env.get_template("kernels.py.j2").render(
         header=header(), notice=NOTICE, m=m, pm=pm, n_states=len(m.state_names),
-        wheelset_imports=imports,
+        wheelset_imports=imports, wheelset_text=text, atan=_calls(own, "atan_ratio("),
         kernels=kernel_table(m), entries=entry_points(m), source_hash=digest,
         profile_kernels=kernel_table(pm), contacts=m.contacts + pm.contacts,
         pattern_lines=_pattern_lines(m), profile_pattern_lines=_pattern_lines(pm),

@@ -124,10 +124,19 @@ def split(model: ModelDescription) -> Split:
             part.append(sp.Add(*moved))
         parts.append(part)
     first = locals_of[0]
+    known = states | set(model.params) | set(deps)
     for (i, j), own_locals, part, idx in zip(wheelsets_of(model.dof), locals_of, parts,
                                              wheelsets):
-        _check_same(f"{i}{j}", own_locals, part, first, parts[0],
-                    [model.states[k] for k in idx], [model.states[k] for k in wheelsets[0]])
+        try:
+            # what each contact part uses, in order (an intermediate no kernel needs is
+            # no difference)
+            _check_same(f"{i}{j}", needed(own_locals, part), part, needed(first, parts[0]),
+                        parts[0], [model.states[k] for k in idx],
+                        [model.states[k] for k in wheelsets[0]], known)
+        except WheelsetMismatchError as exc:
+            raise WheelsetMismatchError(
+                f"{model.name}: {exc}: every wheelset must carry the same contact law, in "
+                "its own states (derivation/forces.py, derivation/model.py)") from None
     shared = [m for m in inter if not deps[m.symbol]]
     keep = {m.symbol for m in first} | {m.symbol for m in shared}
     return Split(tuple(residual), tuple(model.states[k] for k in wheelsets[0]),
@@ -135,16 +144,18 @@ def split(model: ModelDescription) -> Split:
                  tuple(wheelsets))
 
 
-def _check_same(ij, own, part, first, first_part, own_states, first_states) -> None:
+def _check_same(ij, own, part, first, first_part, own_states, first_states, known) -> None:
     if len(own) != len(first):
         raise WheelsetMismatchError(
             f"wheelset {ij} has {len(own)} contact intermediates, the first {len(first)}")
     rename = dict(zip(own_states, first_states))
     rename.update((a.symbol, b.symbol) for a, b in zip(own, first))
-    # a rule's last derivative may name a symbol defined nowhere (``..._not_formed``)
+    # a rule's last derivative may name a symbol defined nowhere (``..._not_formed``):
+    # paired as the intermediates are, and only such a symbol
     for a, b in zip(own, first):
         for (_, da), (_, db) in zip(a.partials or (), b.partials or ()):
-            if da.is_Symbol and db.is_Symbol and da not in rename:
+            if (da.is_Symbol and db.is_Symbol and da not in rename
+                    and da not in known and db not in known):
                 rename[da] = db
 
     def same(a: sp.Expr, b: sp.Expr) -> bool:

@@ -51,15 +51,17 @@ radii, contact angles, roll) and their derivatives in its lateral displacement c
 the table that the parameter vector carries before the speed
 (railhunt.model.contactfn.contact_function); the speed is always p[p.shape[0] - 1].
 
-Each wheelset's contact terms (its creep forces, their saturation, the flange force, the
-profile's geometry: everything of the contact law) are one compiled function per kernel,
-_wheelset_<kernel>(..., iy, ipsi, iyd, ipsid), that adds them into out at the wheelset's
-state indices (WHEELSETS); the kernel itself holds the rest of the model and calls it
-once per wheelset. Every wheelset's terms are the first one's renamed (checked when they
-are generated), so one function serves them all, and every model whose wheelsets have
-the same terms: wheelset_nonlinear, wheelset_nonlinear_consistent_profile.
+Each wheelset's terms that depend on its own states through the contact law's
+intermediates (its creep forces where they are intermediates, their saturation, the
+flange force, the profile's geometry) are one compiled function per kernel but beta and
+creep_norms, _wheelset_<kernel>(..., iy, ipsi, iyd, ipsid), that adds them into out
+at the wheelset's state indices (WHEELSETS); terms that couple them to other bodies (the
+profile's roll in the trucks' equations) stay in the kernel. Every wheelset's terms are
+the first one's renamed (checked when they are generated), so one function serves them
+all, and every model of this creep law: they are imported from
+generated.wheelset_nonlinear (tread and flange) and generated.wheelset_nonlinear_consistent_profile (profile).
 
-Operation counts (the kernel's code and its wheelset function's): residual 1092, jacobian 499, beta 151, creep_norms 137, B 253, C 427, dfdp 3022, djvdp 3003 (216 nonzero Jacobian entries); profile law: residual 935, jacobian 637, beta 202, creep_norms 188, B 655, C 1377, dfdp 2383, djvdp 2878 (216).
+Operation counts (the kernel's own code and one call of its wheelset function): residual 1092, jacobian 499, beta 151, creep_norms 137, B 253, C 427, dfdp 3022, djvdp 3003 (216 nonzero Jacobian entries); profile law: residual 935, jacobian 637, beta 202, creep_norms 188, B 655, C 1377, dfdp 2383, djvdp 2878 (216).
 
 State x (40):
     x[0] = y_w11
@@ -178,6 +180,7 @@ import numpy as np
 from numba import njit
 
 from railhunt.model.contactfn import contact_function
+
 from generated.wheelset_nonlinear import (
     _wheelset_residual,
     _wheelset_jacobian,
@@ -205,7 +208,7 @@ CONTACTS = ("tread", "flange", "profile",)
 #: an array (an int64 at run time): with a literal index numba would compile the kernel
 #: again for each law
 LAW_INDEX = np.arange(2, dtype=np.int64)
-SOURCE_HASH = "c06eb185097a76aff1b0c3aedc917e20f0af19fe59b0ca0e9830fc09ace67fb9"
+SOURCE_HASH = "f51fc3e1c2a1bc6995dac6c6b269af3a483c0428bd8d63e663bae8af16848d79"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",

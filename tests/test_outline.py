@@ -14,8 +14,9 @@ import json
 import pytest
 import sympy as sp
 
-from derivation.model import build_model
+from derivation.model import Intermediate, build_model
 from derivation.outline import WheelsetMismatchError, split
+from derivation.symbols import PARAM, q
 from railhunt.model import jitcache
 from railhunt.model.sourcehash import GENERATED_DIR
 
@@ -45,8 +46,40 @@ def test_a_wheelset_whose_contact_terms_differ_stops_the_generation():
     model = build_model(6, "nonlinear", contact=None)
     changed = tuple(dataclasses.replace(m, expr=2 * m.expr) if m.symbol.name == "Fs_Lx12"
                     else m for m in model.intermediates)
+    with pytest.raises(WheelsetMismatchError,
+                       match="dof6_nonlinear: wheelset 12: Fs_Lx12 is not Fs_Lx11"):
+        split(dataclasses.replace(model, intermediates=changed))
+
+
+def test_a_derivative_rule_naming_another_parameter_is_a_difference():
+    model = build_model(6, "nonlinear", contact=None)
+    y11, y12 = (q(f"y_w{ij}") for ij in ("11", "12"))
+    rules = {"Fs_Lx11": ((y11, PARAM["Kpx"]),), "Fs_Lx12": ((y12, PARAM["Kpy"]),)}
+    changed = tuple(dataclasses.replace(m, partials=rules[m.symbol.name])
+                    if m.symbol.name in rules else m for m in model.intermediates)
     with pytest.raises(WheelsetMismatchError, match="wheelset 12: Fs_Lx12 is not Fs_Lx11"):
         split(dataclasses.replace(model, intermediates=changed))
+
+
+def test_an_intermediate_no_kernel_uses_is_no_difference():
+    model = build_model(6, "nonlinear", contact=None)
+    extra = Intermediate(sp.Symbol("diag11", real=True), q("y_w11") ** 2, "x")
+    part = split(dataclasses.replace(model, intermediates=model.intermediates + (extra,)))
+    assert part.outputs == split(model).outputs
+
+
+def test_a_wheelset_mismatch_is_one_error_line_of_the_generator(tmp_path, monkeypatch, capsys):
+    from derivation import __main__ as cli
+    from derivation import codegen
+
+    def mismatch(out):
+        raise WheelsetMismatchError("dof6_nonlinear: wheelset 12: its contact terms are not "
+                                    "the first wheelset's renamed")
+    monkeypatch.setattr(codegen, "generate", mismatch)
+    assert cli.main(["generate", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: dof6_nonlinear: wheelset 12") and err.count("\n") == 1
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_every_model_calls_the_shared_wheelset_kernels_of_its_law():

@@ -49,13 +49,15 @@ SEARCH_KERNELS = ("residual", "jacobian", "beta", "B", "C")
 NONLINEAR_SEARCH_KERNELS = SEARCH_KERNELS + ("creep_norms",)
 #: the compiled entry points of a search: the march and its equilibrium solver, the Hopf
 #: point, its eigenvectors and l1, the fold where the branch ends, the flags' onsets
-SEARCH_ENTRIES = (("railhunt.linear.march", "march"), ("railhunt.linear.newton", "newton"),
-                  ("railhunt.linear.hopfsystem", "hopf_newton"),
-                  ("railhunt.linear.hopfsystem", "eigenvector"),
-                  ("railhunt.linear.hopfsystem", "lyapunov"),
-                  ("railhunt.linear.foldsystem", "fold_newton"),
-                  ("railhunt.linear.foldsystem", "flag_check"),
-                  ("railhunt.linear.foldsystem", "flag_newton"))
+MARCH_ENTRIES = (("railhunt.linear.march", "march"), ("railhunt.linear.newton", "newton"))
+SEARCH_ENTRIES = MARCH_ENTRIES + (
+    ("railhunt.linear.hopfsystem", "hopf_newton"),
+    ("railhunt.linear.hopfsystem", "eigenvector"),
+    ("railhunt.linear.hopfsystem", "lyapunov"),
+    ("railhunt.linear.foldsystem", "fold_newton"),
+    ("railhunt.linear.foldsystem", "flag_check"),
+    ("railhunt.linear.foldsystem", "flag_newton"),
+)
 #: CPU seconds of a cold compile, measured on a 2-core x86_64 (numba 0.68): about
 #: KERNEL_S per kernel and KERNEL_S_PER_OP per operation of it; the entry points with
 #: the compiled helpers they pull in
@@ -119,7 +121,8 @@ def search_tasks(models) -> list[Task]:
     # share its Newton solver and numba's array functions: with one core they compile in
     # one process, once; on two, both compile those helpers but the run waits less
     # (the default sweep from an empty cache: 38.0 -> 34.4 s, three alternating runs)
-    return tasks + [Task(entries=SEARCH_ENTRIES[:2]), Task(entries=SEARCH_ENTRIES[2:])]
+    rest = tuple(e for e in SEARCH_ENTRIES if e not in MARCH_ENTRIES)
+    return tasks + [Task(entries=MARCH_ENTRIES), Task(entries=rest)]
 
 
 def _loaded(task: Task) -> bool:
