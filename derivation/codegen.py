@@ -24,7 +24,7 @@ from pathlib import Path
 import jinja2
 
 from derivation import latex
-from derivation.lowering import LoweredModule, lower
+from derivation.lowering import LoweredModule, lower, with_wheelset
 from derivation.model import CONE_CONTACTS, CREEPS, DOFS, EQUATIONS, build_model
 from derivation.outline import WHEELSET_ARGS, WheelsetMismatchError
 from derivation.params import CURVE_RADIUS, KERNEL_PARAMS
@@ -217,26 +217,35 @@ def _write(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def _lower_one(spec: tuple[str, int, str, str | None]) -> LoweredModule:
+def _lower_one(spec: tuple[str, int, str, str | None], wheelset: bool = True
+               ) -> LoweredModule:
     equations, dof, creep, contact = spec
-    return lower(build_model(dof, creep, equations, contact=contact))
+    return lower(build_model(dof, creep, equations, contact=contact), wheelset=wheelset)
 
 
-def _lower_all(specs: list[tuple[str, int, str]]):
+def _lower_all(specs: list[tuple[str, int, str, str | None]]):
     """The lowered modules of ``specs``, in order; in worker processes if there are
-    several CPUs (the result does not depend on where a module is lowered)."""
+    several CPUs (the result does not depend on where a module is lowered).
+
+    The wheelset kernels are lowered with the smallest size of each model alone and
+    given to its other sizes, after a check that they are lowered from the same terms
+    (:func:`derivation.lowering.with_wheelset`)."""
+    small = min(DOFS)
+    with_kernels = [spec[1] == small for spec in specs]
     jobs = min(len(specs), len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
                else os.cpu_count() or 1)
     if jobs <= 1:
-        yield from map(_lower_one, specs)
-        return
-    # the largest models first, so the pool does not wait at the end for one of them
-    order = sorted(range(len(specs)), key=lambda i: -specs[i][1])
-    # spawn: a fresh interpreter, safe whatever the caller has loaded (numba, threads)
-    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = {i: pool.submit(_lower_one, specs[i]) for i in order}
-        for i in range(len(specs)):
-            yield futures[i].result()
+        lowered = list(map(_lower_one, specs, with_kernels))
+    else:
+        # the largest tasks first, so the pool does not wait at the end for one of them
+        order = sorted(range(len(specs)), key=lambda i: -specs[i][1] - 10 * with_kernels[i])
+        # spawn: a fresh interpreter, safe whatever the caller has loaded (numba, threads)
+        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+            futures = {i: pool.submit(_lower_one, specs[i], with_kernels[i]) for i in order}
+            lowered = [futures[i].result() for i in range(len(specs))]
+    by_spec = dict(zip(specs, lowered))
+    for spec, m, own in zip(specs, lowered, with_kernels):
+        yield m if own else with_wheelset(m, by_spec[(spec[0], small, *spec[2:])])
 
 
 def generate(out_dir: Path = GENERATED_DIR, log=print) -> list[Path]:

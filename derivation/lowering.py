@@ -40,6 +40,7 @@ law alone.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -402,10 +403,18 @@ class LoweredModule:
     djvdp: KernelSource
     n_jacobian_nonzeros: int
     jacobian_pattern: tuple[tuple[int, int], ...]
-    #: the wheelset kernel of each kernel but beta and creep_norms, by kernel name
-    wheelset: dict[str, KernelSource]
+    #: the wheelset kernel of each kernel but beta and creep_norms, by kernel name; None
+    #: when lowered without it (``lower(..., wheelset=False)``, :func:`with_wheelset`)
+    wheelset: dict[str, KernelSource] | None
     #: each wheelset's four state indices, as the wheelset kernel takes them
     wheelsets: tuple[tuple[int, int, int, int], ...]
+    #: what the wheelset kernel is lowered from (its states, the parameters, its
+    #: intermediates and contact terms), as the SHA-256 of their ``srepr``: two models
+    #: with the same digest have the same wheelset kernels
+    wheelset_digest: str
+    #: the wheelset kernel's Jacobian entries (row of WHEELSET_ROWS, column of its four
+    #: states), or None with ``wheelset`` None
+    wheelset_cells: tuple[tuple[int, int], ...] | None
 
 
 _ZERO_VECTOR = "out[:] = 0.0"
@@ -467,9 +476,15 @@ def _forms(model: ModelDescription, inter: list[Intermediate], outputs: list[sp.
     return out, entries
 
 
-def lower(model: ModelDescription) -> LoweredModule:
+def lower(model: ModelDescription, wheelset: bool = True) -> LoweredModule:
     """Run stages 1-3 on ``model``: its kernels without the wheelsets' contact parts,
-    which one wheelset kernel adds at each wheelset (:mod:`derivation.outline`)."""
+    which one wheelset kernel adds at each wheelset (:mod:`derivation.outline`).
+
+    ``wheelset`` False: the wheelset kernels are not lowered (the module has their
+    digest only); :func:`with_wheelset` takes them from a model lowered with them.
+    Every size of a model has the same wheelset kernels, so ``make generate`` lowers
+    them once per creep law, contact and equation set, where each model took as long
+    again to lower its copy."""
     from derivation.outline import WHEELSET_ARGS, WHEELSET_ROWS, needed, split
 
     check_symbols(model)
@@ -478,16 +493,51 @@ def lower(model: ModelDescription) -> LoweredModule:
     rest = list(part.residual)
     kernels, entries = _forms(model, needed(inter, rest), rest)
     wheel = dataclasses.replace(model, states=part.states)
-    helpers, wheel_entries = _forms(wheel, needed(list(part.intermediates), part.outputs),
-                                    list(part.outputs), WHEELSET_ROWS, WHEELSET_ARGS)
+    wheel_inter = needed(list(part.intermediates), part.outputs)
+    digest = hashlib.sha256(sp.srepr(sp.Tuple(
+        sp.Tuple(*wheel.states), sp.Tuple(*model.params), sp.Tuple(*part.outputs),
+        *(sp.Tuple(m.symbol, m.expr, sp.Symbol(m.eq), sp.Tuple(*(
+            sp.Tuple(s, ds) for s, ds in m.partials or ())), sp.true if m.partials is None
+            else sp.false) for m in wheel_inter))).encode()).hexdigest()
+    helpers, cells = None, None
+    if wheelset:
+        helpers, wheel_entries = _forms(wheel, wheel_inter, list(part.outputs),
+                                        WHEELSET_ROWS, WHEELSET_ARGS)
+        cells = tuple((e.row, e.col) for e in wheel_entries)
     beta = schedule(model, [(f"out[{k}]", e) for k, e in enumerate(model.creep_outputs)], inter)
     norms = schedule(model, [(f"out[{k}]", e) for k, e in enumerate(model.norm_outputs)], inter)
-    pattern = {(e.row, e.col) for e in entries}
-    for ws in part.wheelsets:  # the wheelset kernel's rows are its rates' (iyd, ipsid)
-        pattern |= {(ws[2 + e.row], ws[e.col]) for e in wheel_entries}
-    return LoweredModule(model.name, model.dof, model.creep, model.equations, model.contact,
-                         model.contacts, model.state_names,
-                         model.param_names, model.creep_names, model.norm_names,
-                         kernels["residual"], kernels["jacobian"], beta, norms, kernels["B"],
-                         kernels["C"], kernels["dfdp"], kernels["djvdp"],
-                         len(pattern), tuple(sorted(pattern)), helpers, part.wheelsets)
+    pattern = tuple(sorted({(e.row, e.col) for e in entries}))
+    lowered = LoweredModule(model.name, model.dof, model.creep, model.equations,
+                            model.contact, model.contacts, model.state_names,
+                            model.param_names, model.creep_names, model.norm_names,
+                            kernels["residual"], kernels["jacobian"], beta, norms,
+                            kernels["B"], kernels["C"], kernels["dfdp"], kernels["djvdp"],
+                            len(pattern), pattern, None, part.wheelsets, digest, None)
+    return _with_cells(lowered, helpers, cells) if wheelset else lowered
+
+
+def with_wheelset(m: LoweredModule, source: LoweredModule) -> LoweredModule:
+    """``m`` (lowered without its wheelset kernels) with those of ``source``.
+
+    Raises:
+        WheelsetMismatchError: if the two are lowered from different wheelset terms.
+    """
+    from derivation.outline import WheelsetMismatchError
+
+    if m.wheelset_digest != source.wheelset_digest:
+        raise WheelsetMismatchError(
+            f"the {m.dof}-DOF {m.creep} {m.equations} model's wheelset kernels differ from "
+            f"its {source.dof}-DOF size's: a wheelset's contact must not depend on the "
+            "model's size (derivation/model.py)")
+    return _with_cells(m, source.wheelset, source.wheelset_cells)
+
+
+def _with_cells(m: LoweredModule, helpers, cells) -> LoweredModule:
+    """``m`` with the wheelset kernels ``helpers``, and their Jacobian entries ``cells``
+    at each wheelset in its sparsity pattern (the rows are its rates', iyd and ipsid)."""
+    pattern = set(m.jacobian_pattern)
+    for ws in m.wheelsets:
+        pattern |= {(ws[2 + row], ws[col]) for row, col in cells}
+    return dataclasses.replace(m, wheelset=helpers, wheelset_cells=cells,
+                               n_jacobian_nonzeros=len(pattern),
+                               jacobian_pattern=tuple(sorted(pattern)))

@@ -196,7 +196,7 @@ CONTACTS = ("tread", "flange", "profile",)
 #: an array (an int64 at run time): with a literal index numba would compile the kernel
 #: again for each law
 LAW_INDEX = np.arange(2, dtype=np.int64)
-SOURCE_HASH = "f51fc3e1c2a1bc6995dac6c6b269af3a483c0428bd8d63e663bae8af16848d79"
+SOURCE_HASH = "8093cc49d9f487dbd8047769025a9ed8a75c1c4e45992e31abd25e7de10d1dff"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",

@@ -14,6 +14,7 @@ import json
 import pytest
 import sympy as sp
 
+from derivation.lowering import lower, with_wheelset
 from derivation.model import Intermediate, build_model
 from derivation.outline import WheelsetMismatchError, split
 from derivation.symbols import PARAM, q
@@ -66,6 +67,25 @@ def test_an_intermediate_no_kernel_uses_is_no_difference():
     extra = Intermediate(sp.Symbol("diag11", real=True), q("y_w11") ** 2, "x")
     part = split(dataclasses.replace(model, intermediates=model.intermediates + (extra,)))
     assert part.outputs == split(model).outputs
+
+
+def test_a_size_lowered_without_its_wheelset_kernels_takes_those_of_the_smallest():
+    small = lower(build_model(6, "linear", contact=None))
+    full = lower(build_model(14, "linear", contact=None))
+    bare = lower(build_model(14, "linear", contact=None), wheelset=False)
+    assert bare.wheelset is None and bare.wheelset_digest == small.wheelset_digest
+    assert bare.wheelset_cells is None and full.wheelset_cells == ((0, 0),)  # the flange
+    assert with_wheelset(bare, small) == full
+    # every wheelset's flange force doubled: the wheelsets agree, the sizes do not
+    model = build_model(14, "linear", contact=None)
+    changed = tuple(dataclasses.replace(m, expr=2 * m.expr) if m.symbol.name.startswith(
+        "e_fl") else m for m in model.intermediates)
+    other = lower(dataclasses.replace(model, intermediates=changed), wheelset=False)
+    assert other.wheelset_digest != small.wheelset_digest
+    with pytest.raises(WheelsetMismatchError,
+                       match="14-DOF linear paper model's wheelset kernels differ from its "
+                             "6-DOF size's"):
+        with_wheelset(other, small)
 
 
 def test_a_wheelset_mismatch_is_one_error_line_of_the_generator(tmp_path, monkeypatch, capsys):
