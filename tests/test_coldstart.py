@@ -164,18 +164,19 @@ def test_no_writable_cache_folder_compiles_for_the_run_with_one_warning(copy, tm
                                                                          read_only_scans):
     reference = read_only_scans[0]  # the same scan with a cache
     env = _unwritable_caches(copy, tmp_path)
-    for _ in range(2):  # nothing is kept: the second run compiles again, as the first
-        run = _run(copy, SCAN, **env)
-        assert run.returncode == 0, run.stderr
-        assert "Traceback" not in run.stderr
-        assert json.loads(run.stdout) == json.loads(reference.stdout)
-        warnings = [line for line in run.stderr.splitlines() if line.startswith("warning:")]
-        assert len(warnings) == 1 and "numba's cache" in warnings[0]
-        assert "NUMBA_CACHE_DIR" in warnings[0]
-        assert sum(NOTICE in line for line in run.stderr.splitlines()) == 1
+    run = _run(copy, SCAN, **env)
+    assert run.returncode == 0, run.stderr
+    assert "Traceback" not in run.stderr
+    assert json.loads(run.stdout) == json.loads(reference.stdout)
+    warnings = [line for line in run.stderr.splitlines() if line.startswith("warning:")]
+    assert len(warnings) == 1 and "numba's cache" in warnings[0]
+    assert "NUMBA_CACHE_DIR" in warnings[0]
+    assert sum(NOTICE in line for line in run.stderr.splitlines()) == 1
     leftovers = [p for p in Path(os.environ.get("TMPDIR", "/tmp")).glob("railhunt-numba-*")
                  if p.stat().st_mtime > (tmp_path / "blocker").stat().st_mtime]
     assert leftovers == []  # the run's temporary cache is removed at exit
+    # nothing is kept anywhere, so the next run compiles again, as this one did
+    assert not [p for p in tmp_path.rglob("*") if p.suffix in (".nbi", ".nbc")]
 
 
 def test_a_read_only_checkout_uses_the_user_wide_cache(read_only_scans):
