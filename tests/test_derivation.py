@@ -11,9 +11,9 @@ import shutil
 import subprocess
 from importlib import metadata
 
-import mpmath
 import numpy as np
 import pytest
+import symengine
 import sympy as sp
 from helpers import jacobian_mismatch, random_params, random_state
 
@@ -43,9 +43,6 @@ MODELS = [(d, c, e, contact) for e in EQUATIONS for d in DOFS for c in CREEPS
           if contact != "profile"
           and (contact == "tread" or d == 6) and (c != "polach" or (d, e) == (6, "paper"))]
 N_POINTS = 50
-#: points of the Jacobian check against 40-digit differences (Polach's law), each 2n
-#: evaluations of the symbolic residual in mpmath (half a second a point)
-N_POINTS_40_DIGITS = 20
 
 
 @pytest.fixture(scope="module", params=MODELS, ids=lambda m: f"dof{m[0]}_{m[1]}_{m[2]}_{m[3]}")
@@ -54,14 +51,24 @@ def symbolic(request):
     model = build_model(dof, creep, equations, contact)
     expanded = model.expanded(model.residual)
     f = sp.lambdify([model.states, model.params], expanded, modules="numpy", cse=True)
-    if creep == "polach":  # SymPy's diff of its expanded residual takes a quarter of an hour
-        J = _differences_at_40_digits(model, expanded)
-    else:
-        jac = sp.Matrix(expanded).jacobian(model.states)
-        J = sp.lambdify([model.states, model.params], jac, modules="numpy", cse=True)
     beta = sp.lambdify([model.states, model.params], model.expanded(model.creep_outputs),
                        modules="numpy", cse=True)
-    return model, kernels.load(dof, creep, equations, contact), f, J, beta
+    return (model, kernels.load(dof, creep, equations, contact), f,
+            _symbolic_jacobian(model, expanded), beta)
+
+
+def _symbolic_jacobian(model, expanded):
+    """The Jacobian of the expanded symbolic residual, differentiated and evaluated by
+    SymEngine: a second computer algebra system beside the SymPy the kernels are derived
+    with. (SymPy's diff of the expanded residual takes 5-7 s for a 20-DOF model and a
+    quarter of an hour with Polach's law; SymEngine's a tenth of a second.)"""
+    states = [symengine.sympify(s) for s in model.states]
+    flat = states + [symengine.sympify(s) for s in model.params]
+    jac = symengine.Matrix([symengine.sympify(e) for e in expanded]).jacobian(
+        symengine.Matrix(states))
+    fn = symengine.Lambdify(flat, jac, backend="lambda", cse=True)
+    n = len(states)
+    return lambda x, p: np.asarray(fn(np.concatenate((x, p))), dtype=float).reshape(n, n)
 
 
 def _state(k, rng, n: int) -> np.ndarray:
@@ -73,25 +80,6 @@ def _state(k, rng, n: int) -> np.ndarray:
             if name.startswith("y_w") and rng.random() < 0.5:
                 x[i] = rng.choice((-1.0, 1.0)) * rng.uniform(0.012, 0.03)
     return x
-
-
-def _differences_at_40_digits(model, expanded):
-    """The Jacobian of the expanded symbolic residual by central differences in 40-digit
-    arithmetic (step 1e-15: truncation and round-off both below 1e-24 relative)."""
-    g = sp.lambdify([model.states, model.params], expanded, modules="mpmath")
-
-    def J(x, p):
-        with mpmath.workdps(40):
-            xs, ps = [mpmath.mpf(float(v)) for v in x], [mpmath.mpf(float(v)) for v in p]
-            cols = []
-            for j in range(len(xs)):
-                h = mpmath.mpf(10) ** -15 * max(1, abs(xs[j]))
-                up, down = list(xs), list(xs)
-                up[j] += h
-                down[j] -= h
-                cols.append([(a - b) / (2 * h) for a, b in zip(g(up, ps), g(down, ps))])
-            return np.array(cols, dtype=float).T
-    return J
 
 
 def test_kernel_matches_lambdify(symbolic):
@@ -111,11 +99,12 @@ def test_kernel_matches_lambdify(symbolic):
 
 
 def test_jacobian_matches_symbolic_differentiation(symbolic):
-    """The chain rule through alpha(beta) agrees with SymPy's diff of the expanded f."""
+    """The chain rule through alpha(beta) (or Polach's factor) agrees with SymEngine's
+    diff of the expanded f."""
     _, k, _, J, _ = symbolic
     rng = np.random.default_rng(7)
     out = np.empty((k.n_states, k.n_states))
-    for n in range(N_POINTS_40_DIGITS if k.creep == "polach" else N_POINTS):
+    for n in range(N_POINTS):
         x = _state(k, rng, n)
         p = random_params(rng, tangent=(n % 5 == 0))
         k.jacobian(x, p, out)
