@@ -22,7 +22,7 @@ generate: $(STAMP)
 # on every core; the tests of one model share a worker, so each model compiles once
 # (tests/conftest.py); numba's cache on disk is shared by the workers
 test: $(STAMP)
-	$(PY) -m pytest -q -n auto --dist loadgroup
+	$(PY) -m pytest -q -n auto --dist loadgroup --no-loadscope-reorder
 
 run: $(STAMP)
 	$(PY) -m railhunt.sweep

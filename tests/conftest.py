@@ -8,6 +8,12 @@ on disk, and a model compiled by two workers at once would cost twice); every ot
 test is grouped with the tests of its file, so tests that share a fixture or a resource
 of their module never run at the same time. Without xdist the markers do nothing.
 
+The groups run in the order of the items (``make test`` passes ``--no-loadscope-reorder``;
+xdist would order them by their number of tests, which put the benchmarks' single test,
+three minutes from an empty cache, last, with the other worker idle): the groups of
+:data:`FIRST` (a minute or more each from an empty cache) first, then the others by
+their number of tests, so that what is left at the end is small.
+
 Each test and each fixture function runs above a frame that holds a large chunk of
 CPython's frame stack (:func:`_reserved`): CPython 3.11 maps a 16 KiB chunk for the
 frames beyond the current one and unmaps it as soon as the frame at its base returns,
@@ -22,6 +28,7 @@ import functools
 import inspect
 import re
 import sys
+from collections import Counter
 from pathlib import Path
 
 import pytest
@@ -31,12 +38,28 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 _MODEL = re.compile(r"dof(\d+)[_-](linear|nonlinear|polach)([_-]consistent)?")
 
 
+#: the groups that take longest from an empty cache, longest first (seconds of one worker,
+#: a fresh clone's make test on 2 cores: 210, 75, 70, 55, 55, 50, 45, 35)
+FIRST = ("tests/test_bench.py", "tests/test_audit.py", "tests/test_coldstart.py",
+         "dof6_polach", "tests/test_derivation.py", "tests/test_distributed.py",
+         "tests/test_figures.py", "tests/test_flange_cycles.py")
+
+
 def pytest_collection_modifyitems(config, items):
+    groups = []
     for item in items:
         found = _MODEL.search(item.nodeid.partition("[")[2])
         group = (f"dof{found[1]}_{found[2]}{'_consistent' if found[3] else ''}" if found
                  else item.nodeid.partition("::")[0])
         item.add_marker(pytest.mark.xdist_group(group))
+        groups.append(group)
+    if not getattr(config.option, "loadgroup", False):  # not an xdist worker of make test
+        return
+    size = Counter(groups)
+    rank = {g: k for k, g in enumerate(FIRST)}
+    order = sorted(range(len(items)), key=lambda i: (rank.get(groups[i], len(FIRST)),
+                                                     -size[groups[i]], groups[i], i))
+    items[:] = [items[i] for i in order]
 
 
 #: frame-stack slots the reserving frame takes: 131,100 of 8 bytes make CPython allocate
