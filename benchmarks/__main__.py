@@ -25,6 +25,7 @@ from benchmarks.bifurcation import bench_bifurcation
 from benchmarks.common import (
     REPO,
     alternating_us,
+    bench_dof,
     machine,
     numba_cache,
     python_output,
@@ -108,10 +109,11 @@ def bench_compile(rep: Report, quick: bool) -> None:
 
 
 def bench_kernels(rep: Report, alts, quick: bool) -> None:
-    print("kernels, 20-DOF nonlinear, microseconds per call from Python")
+    dof = bench_dof(quick)
+    print(f"kernels, {dof}-DOF nonlinear, microseconds per call from Python")
     from railhunt.model import kernels
     from railhunt.model.params import Parameters
-    k = kernels.load(20, "nonlinear")
+    k = kernels.load(dof, "nonlinear")
     p = Parameters().vector(300 / 3.6)
     x = np.random.default_rng(0).uniform(-1e-3, 1e-3, k.n_states)
     f, J = np.empty(k.n_states), np.empty((k.n_states, k.n_states))
@@ -140,27 +142,28 @@ def bench_kernels(rep: Report, alts, quick: bool) -> None:
 
 
 def bench_critical(rep: Report, alts, quick: bool) -> None:
-    print("critical speed, 20-DOF nonlinear, 6250 m curve, Appendix values")
+    dof = bench_dof(quick)
+    print(f"critical speed, {dof}-DOF nonlinear, 6250 m curve, Appendix values")
     from benchmarks.alternatives import baseline_critical_speed
     from railhunt.linear.analysis import Workspace, equilibrium
     from railhunt.linear.search import critical_speed
     from railhunt.model import kernels
     from railhunt.model.params import Parameters
     params = Parameters()
-    r = critical_speed(20, "nonlinear", params)  # warm
+    r = critical_speed(dof, "nonlinear", params)  # warm
     reps = 3 if quick else 9
     fast = min((a for a in alts if a.name != "lambdify"),
                key=lambda a: rep.value(f"jacobian_us_{a.name}"))
-    lo = 330.0 if quick else 10.0
+    lo = round(r.vcr_kmh) - 23.0 if quick else 10.0
     samples_rh, samples_base = [], []
     base_v = None
     for i in range(reps if not quick else 1):
         t = time.perf_counter()
-        r = critical_speed(20, "nonlinear", params)
+        r = critical_speed(dof, "nonlinear", params)
         samples_rh.append(time.perf_counter() - t)
         if i < (1 if quick else 3):
             t = time.perf_counter()
-            base_v, tried = baseline_critical_speed(fast, params, 20, lo=lo)
+            base_v, tried = baseline_critical_speed(fast, params, dof, lo=lo)
             samples_base.append(time.perf_counter() - t)
     t_rh, t_base = statistics.median(samples_rh), statistics.median(samples_base)
     rep.add("critical_railhunt_ms", t_rh * 1e3, "ms",
@@ -173,13 +176,14 @@ def bench_critical(rep: Report, alts, quick: bool) -> None:
     if not quick:
         rep.add("critical_ratio_baseline_over_railhunt", t_base / t_rh, "x", "target >= 100")
     assert base_v is not None and abs(base_v - r.vcr_kmh) <= 1.0, (base_v, r.vcr_kmh)
-    ws = Workspace(kernels.load(20, "nonlinear"))
-    # the floor: one eigenvalue computation of the 40 x 40 Jacobian at the equilibrium
+    ws = Workspace(kernels.load(dof, "nonlinear"))
+    n = ws.k.n_states
+    # the floor: one eigenvalue computation of the n x n Jacobian at the equilibrium
     p_cr = params.vector(r.vcr_kmh / 3.6)
     ws.k.jacobian(equilibrium(ws, p_cr).x, p_cr, ws.J)
     us = alternating_us({"eig": lambda: np.linalg.eigvals(ws.J)}, {"eig": 200},
                         repeats=reps)["eig"]
-    rep.add("eigvals_40x40_us", us, "us", "the floor: one eigenvalue computation")
+    rep.add(f"eigvals_{n}x{n}_us", us, "us", "the floor: one eigenvalue computation")
     rep.add("critical_railhunt_in_eigvals", t_rh * 1e6 / us, "eigvals",
             f"railhunt's search costs this many eigenvalue computations "
             f"({r.evaluations} analyses)")
@@ -263,7 +267,7 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
     bench_generate(rep, args.quick)
     bench_compile(rep, args.quick)
-    alts = build_all()
+    alts = build_all(bench_dof(args.quick))
     bench_kernels(rep, alts, args.quick)
     bench_derivatives(rep, args.quick)
     bench_critical(rep, alts, args.quick)

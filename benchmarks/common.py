@@ -67,3 +67,10 @@ def machine() -> dict:
         "cpus": os.cpu_count(),
         "versions": {n: version(n) for n in ("numpy", "scipy", "numba", "sympy")},
     }
+
+
+def bench_dof(quick: bool) -> int:
+    """The model the kernels, the critical speed and the march are timed on, against the
+    alternatives: the 20-DOF nonlinear one (``--quick``: the 6-DOF, whose alternatives
+    SymPy and SymEngine build in a second where the 20-DOF's take ten)."""
+    return 6 if quick else 20

@@ -18,7 +18,7 @@ def test_quick_benchmarks(tmp_path):
     names = {m["name"]: m["value"] for m in doc["metrics"]}
     for key in ("generate_wall_s", "residual_us_railhunt", "jacobian_us_symengine_llvm",
                 "residual_us_lambdify_cse", "critical_railhunt_ms", "critical_baseline_ms",
-                "eigvals_40x40_us", "sweep_default_warm_jobs2_s", "ops_dof20_nonlinear"):
+                "eigvals_12x12_us", "sweep_default_warm_jobs2_s", "ops_dof20_nonlinear"):
         assert key in names and names[key] > 0, key
     # the guard: the search found every crossing of the dense scan on the random designs
     assert names["guard_full_designs"] > 0 and names["guard_first_designs"] > 0
