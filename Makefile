@@ -9,8 +9,9 @@ STAMP := $(VENV)/.installed-stamp
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --disable-pip-version-check --no-compile -e '.[test]'
-	@# byte-compiled on every core (pip compiles one file after another: 37 s -> 26 s)
-	$(PY) -m compileall -q -j 0 $(VENV)/lib > /dev/null || echo "note: some installed files were not byte-compiled (they compile when imported)"
+	@# byte-compiled on every core (pip compiles one file after another): make install in
+	@# a fresh clone 37-40 s -> 31-32 s; -q prints only the files that fail
+	$(PY) -m compileall -q -j 0 $(VENV)/lib || echo "note: the files above were not byte-compiled (they compile when imported)"
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -138,7 +138,7 @@ def bench_kernels(rep: Report, alts, quick: bool) -> None:
         for a in alts:
             rep.add(f"{kind}_ratio_{a.name}_over_railhunt", us[a.name] / us["railhunt"], "x",
                     "target >= 1 (symengine), >= 50 (lambdify_cse)"
-                    if a.name in ("symengine_llvm", "lambdify_cse") else "")
+                    if a.name in ("symengine_llvm", "lambdify_cse") and not quick else "")
 
 
 def bench_critical(rep: Report, alts, quick: bool) -> None:

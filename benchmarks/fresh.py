@@ -78,7 +78,8 @@ def measure(skip_test: bool = False, log=print) -> list[dict]:
                logfile)
         _timed(["git", "checkout", "--quiet", head], clone, logfile)
         add("venv_s", _timed(["make", "install"], clone, logfile),
-            f"make install: python -m venv and pip install -e '.[test]' ({head[:10]})")
+            f"make install: python -m venv, pip install -e '.[test]' and byte-compiling "
+            f"({head[:10]})")
         add("make_run_cold_s", _timed(["make", "run"], clone, logfile),
             "make run (the default sweep) from an empty numba cache, venv made (target <= 40)")
         add("make_run_warm_s", _timed(["make", "run"], clone, logfile), "make run again")

@@ -26,7 +26,7 @@ import jinja2
 from derivation import latex
 from derivation.lowering import LoweredModule, lower, with_wheelset
 from derivation.model import CONE_CONTACTS, CREEPS, DOFS, EQUATIONS, build_model
-from derivation.outline import WHEELSET_ARGS, WheelsetMismatchError
+from derivation.outline import WHEELSET_ARGS
 from derivation.params import CURVE_RADIUS, KERNEL_PARAMS
 from railhunt.model.sourcehash import DERIVATION_DIR, GENERATED_DIR, file_hash, source_hash
 
@@ -122,22 +122,14 @@ def wheelset_functions(m: LoweredModule) -> list[dict]:
 def wheelset_modules(parts: dict[tuple, LoweredModule]) -> dict[tuple, str]:
     """The shared module of each part's wheelset kernels, by the part's (equations, dof,
     creep, contact): one per creep model and contact (the laws of (35) or the profile
-    law), and one per equation set where the sets' wheelset terms differ.
-
-    Raises:
-        WheelsetMismatchError: if two sizes of a model have different wheelset kernels
-            (the derivation would be wrong: a wheelset's contact does not depend on the
-            rest).
+    law), and one per equation set where the sets' wheelset terms differ. Every size
+    of a model has the 6-DOF size's wheelset kernels (:func:`_lower_all`, checked by
+    :func:`derivation.lowering.with_wheelset`).
     """
     groups: dict[tuple, dict[str, tuple]] = {}
     for (equations, dof, creep, contact), m in parts.items():
         code = tuple((f["function"], f["src"]) for f in wheelset_functions(m))
-        seen = groups.setdefault((creep, contact), {}).setdefault(equations, code)
-        if seen != code:
-            raise WheelsetMismatchError(
-                f"the {dof}-DOF {creep} {equations} model's wheelset kernels differ from "
-                "its other sizes': a wheelset's contact must not depend on the model's size "
-                "(derivation/model.py)")
+        groups.setdefault((creep, contact), {}).setdefault(equations, code)
     names = {}
     for (creep, contact), by_equations in groups.items():
         one = len(set(by_equations.values())) == 1

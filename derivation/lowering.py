@@ -524,11 +524,15 @@ def with_wheelset(m: LoweredModule, source: LoweredModule) -> LoweredModule:
     """
     from derivation.outline import WheelsetMismatchError
 
+    if source.wheelset is None or m.wheelset is not None:
+        raise ValueError(f"{source.name} must be lowered with its wheelset kernels and "
+                         f"{m.name} without")
     if m.wheelset_digest != source.wheelset_digest:
+        contact = m.contact or "tread and flange"
         raise WheelsetMismatchError(
-            f"the {m.dof}-DOF {m.creep} {m.equations} model's wheelset kernels differ from "
-            f"its {source.dof}-DOF size's: a wheelset's contact must not depend on the "
-            "model's size (derivation/model.py)")
+            f"the {m.dof}-DOF {m.creep} {m.equations} model's wheelset kernels ({contact}) "
+            f"differ from its {source.dof}-DOF size's: a wheelset's contact must not depend "
+            "on the model's size (derivation/model.py)")
     return _with_cells(m, source.wheelset, source.wheelset_cells)
 
 

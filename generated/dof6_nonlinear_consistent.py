@@ -174,7 +174,7 @@ CONTACTS = ("tread", "flange", "profile",)
 #: an array (an int64 at run time): with a literal index numba would compile the kernel
 #: again for each law
 LAW_INDEX = np.arange(2, dtype=np.int64)
-SOURCE_HASH = "8093cc49d9f487dbd8047769025a9ed8a75c1c4e45992e31abd25e7de10d1dff"
+SOURCE_HASH = "bb2999def2aaf2bf53eb1d7fee6318d5d9bc2f75ed81ce37df684caeacb5a755"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",

@@ -10,8 +10,8 @@ of their module never run at the same time. Without xdist the markers do nothing
 
 The groups run in the order of the items (``make test`` passes ``--no-loadscope-reorder``;
 xdist would order them by their number of tests, which put the benchmarks' single test,
-three minutes from an empty cache, last, with the other worker idle): the groups of
-:data:`FIRST` (a minute or more each from an empty cache) first, then the others by
+3.5 minutes from an empty cache, last, with the other worker idle): the groups of
+:data:`FIRST` (35 s to 3.5 min each from an empty cache) first, then the others by
 their number of tests, so that what is left at the end is small.
 
 Each test and each fixture function runs above a frame that holds a large chunk of

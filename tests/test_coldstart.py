@@ -164,19 +164,19 @@ def test_no_writable_cache_folder_compiles_for_the_run_with_one_warning(copy, tm
                                                                          read_only_scans):
     reference = read_only_scans[0]  # the same scan with a cache
     env = _unwritable_caches(copy, tmp_path)
-    run = _run(copy, SCAN, **env)
+    temporary = tmp_path / "tmp"  # where the run's own cache goes (tempfile's TMPDIR)
+    temporary.mkdir()
+    run = _run(copy, SCAN, TMPDIR=str(temporary), **env)
     assert run.returncode == 0, run.stderr
     assert "Traceback" not in run.stderr
     assert json.loads(run.stdout) == json.loads(reference.stdout)
     warnings = [line for line in run.stderr.splitlines() if line.startswith("warning:")]
     assert len(warnings) == 1 and "numba's cache" in warnings[0]
     assert "NUMBA_CACHE_DIR" in warnings[0]
-    assert sum(NOTICE in line for line in run.stderr.splitlines()) == 1
-    leftovers = [p for p in Path(os.environ.get("TMPDIR", "/tmp")).glob("railhunt-numba-*")
-                 if p.stat().st_mtime > (tmp_path / "blocker").stat().st_mtime]
-    assert leftovers == []  # the run's temporary cache is removed at exit
-    # nothing is kept anywhere, so the next run compiles again, as this one did
-    assert not [p for p in tmp_path.rglob("*") if p.suffix in (".nbi", ".nbc")]
+    assert sum(NOTICE in line for line in run.stderr.splitlines()) == 1  # it compiled
+    # its temporary cache is removed at exit, and no other folder could be written: the
+    # next run compiles again, as this one did
+    assert list(temporary.iterdir()) == []
 
 
 def test_a_read_only_checkout_uses_the_user_wide_cache(read_only_scans):

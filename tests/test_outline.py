@@ -83,9 +83,11 @@ def test_a_size_lowered_without_its_wheelset_kernels_takes_those_of_the_smallest
     other = lower(dataclasses.replace(model, intermediates=changed), wheelset=False)
     assert other.wheelset_digest != small.wheelset_digest
     with pytest.raises(WheelsetMismatchError,
-                       match="14-DOF linear paper model's wheelset kernels differ from its "
-                             "6-DOF size's"):
+                       match=r"14-DOF linear paper model's wheelset kernels \(tread and "
+                             r"flange\) differ from its 6-DOF size's"):
         with_wheelset(other, small)
+    with pytest.raises(ValueError, match="without"):  # already has its own
+        with_wheelset(full, small)
 
 
 def test_a_wheelset_mismatch_is_one_error_line_of_the_generator(tmp_path, monkeypatch, capsys):
