@@ -280,8 +280,6 @@ class KernelSource:
         n_ops: operation count of all assignments (SymPy ``count_ops``).
         zero_fill: the statement that zeroes ``out`` before the outputs (sparse
             outputs), or "".
-        calls: statements after the outputs that add the wheelsets' contact terms
-            (calls of the wheelset kernel, :mod:`derivation.outline`), or none.
     """
 
     inputs: tuple[str, ...]
@@ -290,7 +288,6 @@ class KernelSource:
     outputs: tuple[str, ...]
     n_ops: int
     zero_fill: str
-    calls: tuple[str, ...] = ()
 
 
 def schedule(model: ModelDescription, targets: list[tuple[str, sp.Expr]],

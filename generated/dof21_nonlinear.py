@@ -210,7 +210,7 @@ CONTACTS = ("tread", "flange", "profile",)
 #: an array (an int64 at run time): with a literal index numba would compile the kernel
 #: again for each law
 LAW_INDEX = np.arange(2, dtype=np.int64)
-SOURCE_HASH = "bb2999def2aaf2bf53eb1d7fee6318d5d9bc2f75ed81ce37df684caeacb5a755"
+SOURCE_HASH = "87451a2be0573cf3743d6ae748b17382bd1b478b4c54ad2899e0fb9834e9e925"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",
