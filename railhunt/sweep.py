@@ -251,12 +251,12 @@ def _run(given) -> int:
     args = _with_defaults(given)
     axes = _axes(args)
     params = cli.parameters(args, {a.name: a.values[0] for a in axes})
+    dofs = list(dict.fromkeys(args.dof or [20]))
+    creeps = list(dict.fromkeys(args.creep or ["nonlinear"]))
+    _check_size(axes, dofs, creeps)  # before its points are checked one by one
     check_combinations(params, names_of(axes), product(*[a.values for a in axes]))
     speed_range = cli.speed_range(args.speed_range)
     out = cli.output_folder(args.out)
-    dofs = list(dict.fromkeys(args.dof or [20]))
-    creeps = list(dict.fromkeys(args.creep or ["nonlinear"]))
-    _check_size(axes, dofs, creeps)
     recorded = json.loads(cli.json_text(_spec(args, axes, dofs, creeps, params, speed_range)))
     names = tuple(a.name for a in axes)
     study = journal.Study(out, SPEC, _columns(axes), ("dof", "creep", *names),

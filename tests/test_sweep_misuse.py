@@ -506,6 +506,51 @@ def test_a_grid_at_the_limit_is_made(tmp_path, monkeypatch):
                     "--out", str(tmp_path / "out"), "--quiet"])
 
 
+def _first_refused(params, names, combos):
+    """The first point Parameters refuses when each point is checked whole, as
+    check_combinations names it (None: every point is taken)."""
+    from railhunt.model.params import ParameterError, Parameters
+    for n, values in enumerate(combos):
+        try:
+            Parameters(dict(params.given(), **dict(zip(names, values))), params.track)
+        except ParameterError as exc:
+            shown = ", ".join(f"{k} = {v:g}" for k, v in zip(names, values))
+            return f"point {n} ({shown}): {exc}"
+    return None
+
+
+@pytest.mark.parametrize("names, axes", [
+    (("Kpx", "kS", "kA"), [(1e6, 2e6), (0.2, 0.4, 0.6), (1.0, 0.5, 0.3)]),
+    (("kA", "Kpx", "kS"), [(1.0, 0.5), (1e6, 2e6, 3e6), (0.2, 0.3, 0.7)]),
+    (("flange_back", "Csx", "gauge"), [(1.36, 1.40), (1e4, 2e4), (1.435, 1.45, 1.38)]),
+    (("Kpx", "Csx"), [(1e6, 2e6), (1e4, 2e4, -3.0)]),  # a bad value alone, late
+    (("Kpx", "kS"), [(1e6, 2e6), (0.2, 0.5)]),  # none refused
+])
+def test_points_checked_by_what_is_new_in_them_refuse_the_first_bad_one(names, axes):
+    """check_combinations checks a point whole only if a value of a parameter outside
+    JOINT, or the combination of those in it, is new: it refuses the same first point as
+    checking every point whole would."""
+    from itertools import product
+
+    from railhunt.model.params import ParameterError, Parameters
+    from railhunt.studies.points import check_combinations
+    params = Parameters()
+    expected = _first_refused(params, names, product(*axes))
+    if expected is None:
+        check_combinations(params, names, product(*axes))
+        return
+    with pytest.raises(ParameterError) as info:
+        check_combinations(params, names, product(*axes))
+    assert str(info.value) == expected
+
+
+def test_the_checks_of_a_whole_set_read_only_the_joint_parameters():
+    from railhunt.model.params import JOINT, Parameters, check_polach, check_setup
+    values = {k: v for k, v in Parameters().values.items() if k in JOINT}
+    check_polach(values)  # a KeyError here: JOINT misses a parameter the check reads
+    check_setup(values)
+
+
 # --- 20. a resume names what differs ------------------------------------------------------------
 
 @pytest.mark.parametrize("first, then", [("search", "continuation"), ("continuation", "search")])

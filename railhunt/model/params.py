@@ -285,6 +285,12 @@ def check_setup(values: dict) -> None:
             f"({values['gauge']:g} m): the wheelset does not fit the track")
 
 
+#: the parameters the checks of a whole set read (:func:`check_polach`, :func:`check_setup`,
+#: and ``R = inf`` with ``phise``): whether any other parameter's value is valid does not
+#: depend on the rest of the set
+JOINT = frozenset({"kA", "kS", "flange_back", "gauge", "R", "phise"})
+
+
 #: the parameters of the paper's conical contact that the profiles replace (the conicity,
 #: and the dead-band flange's stiffness): the profile law does not depend on them
 CONICAL_ONLY = ("lam", "Kr")

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 from railhunt.linear.analysis import EquilibriumError
 from railhunt.linear.search import critical_speed
-from railhunt.model.params import SETUP, ParameterError, Parameters
+from railhunt.model.params import JOINT, SETUP, ParameterError, Parameters
 
 
 @dataclass(frozen=True)
@@ -46,6 +46,11 @@ def check_combinations(params: Parameters, names: tuple[str, ...], combos,
     """Refuse a study whose points include a parameter set the model cannot take as a
     whole (Polach's ``kS > kA``), before anything is written.
 
+    A point is checked whole only if it holds something no point before it did: a value
+    of a parameter not in :data:`~railhunt.model.params.JOINT`, or a combination of the
+    values of those in it (the only ones the checks of a whole set read). A grid of a
+    million points is checked in a second, and the first bad point is the one named.
+
     Raises:
         ParameterError: naming the first such point.
     """
@@ -53,8 +58,14 @@ def check_combinations(params: Parameters, names: tuple[str, ...], combos,
     # the profile contact's geometry depends on the setup and r0 alone: each distinct
     # setup of the points is computed once here, so a bad one is refused now
     geometric = [i for i, n in enumerate(names) if n in GEOMETRY_PARAMS]
+    joint = [i for i, n in enumerate(names) if n in JOINT or n in GEOMETRY_PARAMS]
+    single = [(i, set()) for i in range(len(names)) if i not in joint]
     seen: set[tuple] = set()
+    checked: set[tuple] = set()
     for n, values in enumerate(combos):
+        key = tuple(values[i] for i in joint)
+        if key in checked and all(values[i] in done for i, done in single):
+            continue
         try:
             point = Parameters(dict(base, **dict(zip(names, values))), params.track,
                                profile=params.profile)
@@ -65,6 +76,9 @@ def check_combinations(params: Parameters, names: tuple[str, ...], combos,
         except ParameterError as exc:
             shown = ", ".join(f"{k} = {v:g}" for k, v in zip(names, values))
             raise ParameterError(f"{unit} {n} ({shown}): {exc}") from None
+        checked.add(key)
+        for i, done in single:
+            done.add(values[i])
 
 
 def compute_point(point: Point, names: tuple[str, ...], base: dict, track: str,
