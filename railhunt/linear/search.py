@@ -26,7 +26,6 @@ from collections.abc import Iterator
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.optimize import brentq
 
 from railhunt.linear import eigenblock, foldsystem, hopf, march, newton, systems
 from railhunt.linear.analysis import (
@@ -61,6 +60,14 @@ XTOL = 0.005   # km/h: each crossing is within this of the true one (to 0.01)
 #: Newton's method fails, Brent's method goes on to XTOL
 BRACKET_TOL = 0.5
 NEWTON_TOL = 0.05
+
+
+def _brentq(f, a: float, b: float, **kwargs) -> float:
+    """scipy's brentq, imported at a search's first refinement: scipy.optimize is a
+    quarter of railhunt's import time, which a command refusing its input would pay for
+    nothing."""
+    from scipy.optimize import brentq
+    return brentq(f, a, b, **kwargs)
 
 
 class _Tracer:
@@ -188,7 +195,7 @@ class _Tracer:
         """The speed in ``[a, b]`` where the margin changes sign (Brent's method)."""
         if b - a <= xtol:
             return 0.5 * (a + b)
-        return brentq(self.margin_at, a, b, xtol=xtol, rtol=1e-12)
+        return _brentq(self.margin_at, a, b, xtol=xtol, rtol=1e-12)
 
     def stability(self, v: float) -> Stability:
         eq = self.solve(v)
@@ -331,7 +338,7 @@ def _flag_onsets(tr: _Tracer, lo: float, newton: bool = True) -> dict[str, float
                 if found is not None:
                     out[flag] = found[0]
                     continue
-            out[flag] = brentq(metric, a, b, xtol=XTOL, rtol=1e-12) if b - a > XTOL else b
+            out[flag] = _brentq(metric, a, b, xtol=XTOL, rtol=1e-12) if b - a > XTOL else b
         except EquilibriumError:
             out[flag] = first
     return dict(sorted(out.items(), key=lambda kv: kv[1]))

@@ -22,8 +22,6 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from railhunt.model.sourcehash import (
     DERIVATION_DIR,
@@ -201,6 +199,10 @@ def load(dof: int, creep: str, equations: str = "paper", contact: str = "tread")
 
 def diagonal_blocks(pattern, n: int) -> tuple[np.ndarray, ...]:
     """The strongly connected components of the graph i -> j for each nonzero (i, j)."""
+    # imported here: scipy.sparse is a fifth of railhunt's import time, which a command
+    # refusing its input would pay for nothing
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
     rows, cols = np.array(pattern, dtype=int).T
     graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
     count, labels = connected_components(graph, directed=True, connection="strong")
