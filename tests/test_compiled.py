@@ -29,7 +29,7 @@ RUN = textwrap.dedent("""
     import numpy as np
     import algo
     from railhunt.model import kernels, params
-    k = kernels.load(6, "nonlinear")
+    k = kernels.load(6, "linear")  # the smallest kernels: they compile in the fresh cache
     p = np.ascontiguousarray(params.build("curved").vector(300 / 3.6), dtype=float)
     print("residual", algo.newton(k.residual, k.jacobian, np.zeros(k.n_states), p))
 """)

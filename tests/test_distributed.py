@@ -199,7 +199,9 @@ def test_a_worker_with_other_kernels_is_named_and_nothing_is_written(tmp_path, c
             worker.wait()
 
 
-def test_an_unreachable_scheduler_is_one_line_and_writes_nothing(tmp_path, capsys):
+def test_an_unreachable_scheduler_is_one_line_and_writes_nothing(tmp_path, capsys,
+                                                                 monkeypatch):
+    monkeypatch.setattr(rd, "CONNECT_TIMEOUT", 1.0)  # s, not 5: the same path, sooner
     out = tmp_path / "out"
     assert sweep.main(SMALL + ["--scheduler", "tcp://127.0.0.1:1", "--out", str(out)]) == 2
     err = capsys.readouterr().err

@@ -20,7 +20,7 @@ from railhunt.studies import running
 REPO = Path(__file__).resolve().parents[1]
 HANG_GUARD = 120.0  # s: a bound for waits that would otherwise hang a broken test
 GONE_WITHIN = 10.0  # s: the processes of an interrupted command are gone by then
-BODY_CPU_S = 4.0  # CPU s: a command that has used this much runs its body (imports: ~2)
+BODY_CPU_S = 2.5  # CPU s: a command that has used this much runs its body (imports: ~1)
 
 # each command on a case that runs far longer than the test waits, and how the test
 # knows the command is at work: its output folder owned, a study's first rows saved,
