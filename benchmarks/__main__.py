@@ -214,10 +214,11 @@ def bench_sweep(rep: Report, quick: bool) -> None:
                     f"sys.exit(main({argv!r}))")
             return run_python(code + "  # stdout shown", env)
 
-        cold = run(1, env)
-        rep.add("sweep_default_cold_s", cold, "s",
-                f"{points} points, --jobs 1 (compiled on every core), empty numba cache "
-                "(target <= 40)" if not quick else "--quick: numba's cache as it is")
+        if not quick:  # --quick: numba's cache as it is, so a first run would be warm
+            cold = run(1, env)
+            rep.add("sweep_default_cold_s", cold, "s",
+                    f"{points} points, --jobs 1 (compiled on every core), empty numba cache "
+                    "(target <= 40)")
         for jobs in (1, 2):
             t = run(jobs, env)
             rep.add(f"sweep_default_warm_jobs{jobs}_s", t, "s", f"{points} points"

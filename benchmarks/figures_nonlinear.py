@@ -14,7 +14,8 @@ def bench_figures_nonlinear(rep, quick: bool) -> None:
     print("figures: the nonlinear critical speed page, warm, one process")
     from railhunt.figures import nonlinear
     todo = nonlinear.cases(dofs=(6,) if quick else None)
-    nonlinear.compute(todo, quick=True, jobs=1)  # compile the kernels, warm the caches
+    if not quick:  # --quick (a smoke run): the cases once, loads included
+        nonlinear.compute(todo, quick=True, jobs=1)  # compile the kernels, warm the caches
     with tempfile.TemporaryDirectory() as tmp:
         t = time.perf_counter()
         results = nonlinear.compute(todo, quick=quick, jobs=1, out=Path(tmp))

@@ -50,7 +50,7 @@ def check(designs: int, first: bool = False, seed: int = 777) -> dict:
 
 def bench_guard(rep, quick: bool) -> None:
     print("the guard: the search against the dense 1 km/h scan on random designs")
-    n = 20 if quick else 400
+    n = 8 if quick else 400  # --quick: a smoke run (tests/test_runtime.py is the check)
     for first in (False, True):
         res = check(n, first)
         tag = "first" if first else "full"
