@@ -29,15 +29,16 @@ RUN = textwrap.dedent("""
     import numpy as np
     import algo
     from railhunt.model import kernels, params
-    k = kernels.load(6, "linear")  # the smallest kernels: they compile in the fresh cache
+    k = kernels.load(6, "linear")
     p = np.ascontiguousarray(params.build("curved").vector(300 / 3.6), dtype=float)
     print("residual", algo.newton(k.residual, k.jacobian, np.zeros(k.n_states), p))
 """)
 
 
-def _run(folder: Path, cache: Path) -> str:
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), NUMBA_DEBUG_CACHE="1",
-               PYTHONPATH=f"{folder}{os.pathsep}{ROOT}")
+def _run(folder: Path) -> str:
+    """RUN in a child; the algorithm's cache goes beside it in ``folder`` (numba's own
+    place, new for each test), the kernels' is the repository's, as in make test."""
+    env = dict(os.environ, NUMBA_DEBUG_CACHE="1", PYTHONPATH=f"{folder}{os.pathsep}{ROOT}")
     done = subprocess.run([sys.executable, "-c", RUN], env=env, capture_output=True,
                           text=True, timeout=300, check=True)
     return done.stdout
@@ -45,9 +46,8 @@ def _run(folder: Path, cache: Path) -> str:
 
 def test_kernel_argument_compiles_once_per_machine(tmp_path):
     (tmp_path / "algo.py").write_text(ALGORITHM)
-    cache = tmp_path / "cache"
-    first = _run(tmp_path, cache)
-    second = _run(tmp_path, cache)
+    first = _run(tmp_path)
+    second = _run(tmp_path)
     residual = float(second.split("residual")[-1])
     assert residual < 1e-8
     assert "algo.newton" in first and "data saved" in first
