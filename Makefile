@@ -3,6 +3,11 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
+# Python's byte-code cache on, whatever the shell says: numba's cache is in the same
+# __pycache__ folders anyway, and without it every process compiles the generated modules'
+# source again and pytest rewrites every test file again (2.2 s a worker); warm make test
+# 198 -> 190 s, 383 -> 366 CPU-s
+unexport PYTHONDONTWRITEBYTECODE
 
 .PHONY: install generate test run bench figures lint clean
 
