@@ -70,8 +70,9 @@ class Report:
 def bench_generate(rep: Report, quick: bool) -> None:
     print("make generate")
     if quick:  # the full run is the derivation tests' (test_generated_is_up_to_date)
-        t = run_python("from derivation.codegen import _lower_one; "
-                       "_lower_one(('paper', 6, 'linear', None))", {"PYTHONHASHSEED": "0"})
+        t = run_python("from derivation.codegen import _lower_group; "
+                       "_lower_group([('paper', 6, 'linear', None)], True)",
+                       {"PYTHONHASHSEED": "0"})
         rep.add("generate_wall_s", t, "s", "--quick: derive and lower the 6-DOF linear "
                 "module only (make bench: all of make generate, target <= 120)")
     else:

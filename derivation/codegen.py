@@ -209,10 +209,14 @@ def _write(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def _lower_one(spec: tuple[str, int, str, str | None], wheelset: bool = True
-               ) -> LoweredModule:
-    equations, dof, creep, contact = spec
-    return lower(build_model(dof, creep, equations, contact=contact), wheelset=wheelset)
+def _lower_group(specs: list[tuple[str, int, str, str | None]], wheelset: bool
+                 ) -> list[LoweredModule]:
+    """The lowered modules of ``specs`` (one size, equation set and contact; several
+    creep laws), in order, in one process: a rest they share is lowered once
+    (:func:`derivation.lowering.lower`'s ``rests``)."""
+    rests: dict[str, tuple] = {}
+    return [lower(build_model(dof, creep, equations, contact=contact), wheelset=wheelset,
+                  rests=rests) for equations, dof, creep, contact in specs]
 
 
 def _lower_all(specs: list[tuple[str, int, str, str | None]]):
@@ -221,23 +225,33 @@ def _lower_all(specs: list[tuple[str, int, str, str | None]]):
 
     The wheelset kernels are lowered with the smallest size of each model alone and
     given to its other sizes, after a check that they are lowered from the same terms
-    (:func:`derivation.lowering.with_wheelset`)."""
+    (:func:`derivation.lowering.with_wheelset`). The laws of one size, equation set and
+    contact are lowered together, so that their shared rest is lowered once."""
     small = min(DOFS)
-    with_kernels = [spec[1] == small for spec in specs]
-    jobs = min(len(specs), len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+    groups: dict[tuple, list[int]] = {}
+    for i, (equations, dof, _, contact) in enumerate(specs):
+        groups.setdefault((equations, dof, contact), []).append(i)
+    tasks = [([specs[i] for i in members], specs[members[0]][1] == small)
+             for members in groups.values()]
+    jobs = min(len(tasks), len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
                else os.cpu_count() or 1)
     if jobs <= 1:
-        lowered = list(map(_lower_one, specs, with_kernels))
+        done = [_lower_group(*task) for task in tasks]
     else:
         # the largest tasks first, so the pool does not wait at the end for one of them
-        order = sorted(range(len(specs)), key=lambda i: -specs[i][1] - 10 * with_kernels[i])
+        order = sorted(range(len(tasks)), key=lambda k: -tasks[k][0][0][1] * len(tasks[k][0])
+                       - 10 * tasks[k][1])
         # spawn: a fresh interpreter, safe whatever the caller has loaded (numba, threads)
         with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-            futures = {i: pool.submit(_lower_one, specs[i], with_kernels[i]) for i in order}
-            lowered = [futures[i].result() for i in range(len(specs))]
+            futures = {k: pool.submit(_lower_group, *tasks[k]) for k in order}
+            done = [futures[k].result() for k in range(len(tasks))]
+    lowered: list = [None] * len(specs)
+    for members, modules in zip(groups.values(), done):
+        for i, m in zip(members, modules):
+            lowered[i] = m
     by_spec = dict(zip(specs, lowered))
-    for spec, m, own in zip(specs, lowered, with_kernels):
-        yield m if own else with_wheelset(m, by_spec[(spec[0], small, *spec[2:])])
+    for spec, m in zip(specs, lowered):
+        yield m if spec[1] == small else with_wheelset(m, by_spec[(spec[0], small, *spec[2:])])
 
 
 def generate(out_dir: Path = GENERATED_DIR, log=print) -> list[Path]:

@@ -473,7 +473,19 @@ def _forms(model: ModelDescription, inter: list[Intermediate], outputs: list[sp.
     return out, entries
 
 
-def lower(model: ModelDescription, wheelset: bool = True) -> LoweredModule:
+def terms_digest(states, params, outputs, intermediates: list[Intermediate]) -> str:
+    """The SHA-256 of the ``srepr`` of what kernels are lowered from: their states and
+    parameters (in order: the kernels index them by position), outputs and the
+    intermediates they use (each with its equation and partial derivatives)."""
+    return hashlib.sha256(sp.srepr(sp.Tuple(
+        sp.Tuple(*states), sp.Tuple(*params), sp.Tuple(*outputs),
+        *(sp.Tuple(m.symbol, m.expr, sp.Symbol(m.eq), sp.Tuple(*(
+            sp.Tuple(s, ds) for s, ds in m.partials or ())), sp.true if m.partials is None
+            else sp.false) for m in intermediates))).encode()).hexdigest()
+
+
+def lower(model: ModelDescription, wheelset: bool = True,
+          rests: dict[str, tuple] | None = None) -> LoweredModule:
     """Run stages 1-3 on ``model``: its kernels without the wheelsets' contact parts,
     which one wheelset kernel adds at each wheelset (:mod:`derivation.outline`).
 
@@ -481,21 +493,29 @@ def lower(model: ModelDescription, wheelset: bool = True) -> LoweredModule:
     digest only); :func:`with_wheelset` takes them from a model lowered with them.
     Every size of a model has the same wheelset kernels, so ``make generate`` lowers
     them once per creep law, contact and equation set, where each model took as long
-    again to lower its copy."""
+    again to lower its copy.
+
+    ``rests``: the kernels of the rest (all but the wheelsets' contact parts, beta and
+    the creep norms) lowered before, by :func:`terms_digest`; a rest lowered from the
+    same terms is taken from it, else lowered and added. The heuristic and Polach laws
+    differ in their wheelsets alone, so ``make generate`` lowers their rest once."""
     from derivation.outline import WHEELSET_ARGS, WHEELSET_ROWS, needed, split
 
     check_symbols(model)
     inter = list(model.intermediates)
     part = split(model)
     rest = list(part.residual)
-    kernels, entries = _forms(model, needed(inter, rest), rest)
+    rest_inter = needed(inter, rest)
+    key = terms_digest(model.states, model.params, rest, rest_inter)
+    if rests is not None and key in rests:
+        kernels, entries = rests[key]
+    else:
+        kernels, entries = _forms(model, rest_inter, rest)
+        if rests is not None:
+            rests[key] = kernels, entries
     wheel = dataclasses.replace(model, states=part.states)
     wheel_inter = needed(list(part.intermediates), part.outputs)
-    digest = hashlib.sha256(sp.srepr(sp.Tuple(
-        sp.Tuple(*wheel.states), sp.Tuple(*model.params), sp.Tuple(*part.outputs),
-        *(sp.Tuple(m.symbol, m.expr, sp.Symbol(m.eq), sp.Tuple(*(
-            sp.Tuple(s, ds) for s, ds in m.partials or ())), sp.true if m.partials is None
-            else sp.false) for m in wheel_inter))).encode()).hexdigest()
+    digest = terms_digest(wheel.states, model.params, part.outputs, wheel_inter)
     helpers, cells = None, None
     if wheelset:
         helpers, wheel_entries = _forms(wheel, wheel_inter, list(part.outputs),

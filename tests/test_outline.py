@@ -90,6 +90,25 @@ def test_a_size_lowered_without_its_wheelset_kernels_takes_those_of_the_smallest
         with_wheelset(full, small)
 
 
+def test_a_rest_lowered_from_the_same_terms_is_taken_and_another_is_not():
+    """The heuristic and Polach laws share their rest: lowered after the heuristic model
+    with its rests, the Polach model is what it is lowered alone; the linear law's rest
+    (its creep forces are no wheelset terms) is lowered anew, and so is a rest changed."""
+    rests: dict = {}
+    lower(build_model(6, "nonlinear", contact=None), wheelset=False, rests=rests)
+    assert len(rests) == 1
+    polach = build_model(6, "polach", contact=None)
+    assert lower(polach, rests=rests) == lower(polach)
+    assert len(rests) == 1  # taken
+    linear = build_model(6, "linear", contact=None)
+    assert lower(linear, rests=rests) == lower(linear) and len(rests) == 2
+    # a first row changed (a kinematic one, no wheelset term in it): another rest
+    model = build_model(6, "nonlinear", contact=None)
+    changed = dataclasses.replace(model, residual=(model.residual[0] + 1,) + model.residual[1:])
+    other = lower(changed, wheelset=False, rests=rests)
+    assert len(rests) == 3 and other.residual != lower(model, wheelset=False).residual
+
+
 def test_a_wheelset_mismatch_is_one_error_line_of_the_generator(tmp_path, monkeypatch, capsys):
     from derivation import __main__ as cli
     from derivation import codegen
