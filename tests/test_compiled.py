@@ -15,12 +15,32 @@ ALGORITHM = textwrap.dedent("""
 
     @njit(types.float64(RESIDUAL, JACOBIAN, F8V, F8V), cache=True)
     def newton(residual, jacobian, x, p):
-        g = np.empty(x.size)
-        J = np.empty((x.size, x.size))
+        n = x.size
+        g = np.empty(n)
+        J = np.empty((n, n))
         for _ in range(30):
             residual(x, p, g)
             jacobian(x, p, J)
-            x -= np.linalg.solve(J, g)
+            # J dx = g by Gaussian elimination with partial pivoting (np.linalg.solve
+            # would take most of this test's compile)
+            for k in range(n):
+                m = k
+                for i in range(k + 1, n):
+                    if abs(J[i, k]) > abs(J[m, k]):
+                        m = i
+                for j in range(n):
+                    J[k, j], J[m, j] = J[m, j], J[k, j]
+                g[k], g[m] = g[m], g[k]
+                for i in range(k + 1, n):
+                    f = J[i, k] / J[k, k]
+                    for j in range(k, n):
+                        J[i, j] -= f * J[k, j]
+                    g[i] -= f * g[k]
+            for k in range(n - 1, -1, -1):
+                for j in range(k + 1, n):
+                    g[k] -= J[k, j] * g[j]
+                g[k] /= J[k, k]
+            x -= g
         residual(x, p, g)
         return np.abs(g).max()
 """)
