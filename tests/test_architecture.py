@@ -55,7 +55,8 @@ def _room(name: str) -> str | None:
     return parts[1] if len(parts) > 2 or (len(parts) == 2 and parts[1] in ROOMS) else None
 
 
-GRAPH = {name: _imports(path, _modules()) for name, path in _modules().items()}
+MODULES = _modules()
+GRAPH = {name: _imports(path, MODULES) for name, path in MODULES.items()}
 
 
 def test_every_subpackage_is_a_known_room():
@@ -105,7 +106,7 @@ def test_the_graph_is_read():
 
 @pytest.mark.parametrize("name", sorted(GRAPH))
 def test_no_module_is_too_long(name):
-    lines = len(_modules()[name].read_text(encoding="utf-8").splitlines())
+    lines = len(MODULES[name].read_text(encoding="utf-8").splitlines())
     assert lines <= MAX_LINES, f"{name} has {lines} lines (at most {MAX_LINES}: one job each)"
 
 
