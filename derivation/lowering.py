@@ -506,8 +506,8 @@ def lower(model: ModelDescription, wheelset: bool = True,
     part = split(model)
     rest = list(part.residual)
     rest_inter = needed(inter, rest)
-    key = terms_digest(model.states, model.params, rest, rest_inter)
-    if rests is not None and key in rests:
+    key = None if rests is None else terms_digest(model.states, model.params, rest, rest_inter)
+    if key in (rests or {}):
         kernels, entries = rests[key]
     else:
         kernels, entries = _forms(model, rest_inter, rest)

@@ -208,7 +208,7 @@ CONTACTS = ("tread", "flange", "profile",)
 #: an array (an int64 at run time): with a literal index numba would compile the kernel
 #: again for each law
 LAW_INDEX = np.arange(2, dtype=np.int64)
-SOURCE_HASH = "8c4f47284fca0b70364d10b1a9fd0f0f1e9f9cc721386a38fdf7152f8a8c975c"
+SOURCE_HASH = "ae2d4d365395ab4aa3781edcc471b063b81c3d00669003ce02a54f513722bdf7"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",
