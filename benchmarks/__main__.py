@@ -223,7 +223,8 @@ def bench_sweep(rep: Report, quick: bool) -> None:
         for jobs in (1, 2):
             t = run(jobs, env)
             rep.add(f"sweep_default_warm_jobs{jobs}_s", t, "s", f"{points} points"
-                    + (" (target <= 0.6)" if jobs == 1 else ""))
+                    + (" (target <= 0.6)" if jobs == 1 and not quick else "")
+                    + (", numba's cache as it is (--quick)" if quick else ""))
             rep.add(f"sweep_points_per_s_jobs{jobs}", points / t, "points/s")
         # the same sweep in a process that has run it once (kernels loaded, nothing
         # compiled): the search's cost at scale, without Python's start and the imports

@@ -11,7 +11,8 @@ from pathlib import Path
 
 
 def bench_figures_nonlinear(rep, quick: bool) -> None:
-    print("figures: the nonlinear critical speed page, warm, one process")
+    print("figures: the nonlinear critical speed page, one process, "
+          + ("numba's cache as it is (--quick)" if quick else "warm"))
     from railhunt.figures import nonlinear
     todo = nonlinear.cases(dofs=(6,) if quick else None)
     if not quick:  # --quick (a smoke run): the cases once, loads included

@@ -47,8 +47,9 @@ def check_combinations(params: Parameters, names: tuple[str, ...], combos,
     whole (Polach's ``kS > kA``), before anything is written.
 
     A point is checked whole only if it holds something no point before it did: a value
-    of a parameter not in :data:`~railhunt.model.params.JOINT`, or a combination of the
-    values of those in it (the only ones the checks of a whole set read). A grid of a
+    of a parameter not in :data:`~railhunt.model.params.JOINT` or
+    :data:`GEOMETRY_PARAMS`, or a combination of the values of those in them (the only
+    ones the checks of a whole set and the profile contact's table read). A grid of a
     million points is checked in a second, and the first bad point is the one named.
 
     Raises:
