@@ -228,29 +228,29 @@ def _lower_all(specs: list[tuple[str, int, str, str | None]]):
     (:func:`derivation.lowering.with_wheelset`). The laws of one size, equation set and
     contact are lowered together, so that their shared rest is lowered once."""
     small = min(DOFS)
-    groups: dict[tuple, list[int]] = {}
-    for i, (equations, dof, _, contact) in enumerate(specs):
-        groups.setdefault((equations, dof, contact), []).append(i)
-    tasks = [([specs[i] for i in members], specs[members[0]][1] == small)
-             for members in groups.values()]
+    groups: dict[tuple, list] = {}
+    for spec in specs:
+        equations, dof, _, contact = spec
+        groups.setdefault((equations, dof, contact), []).append(spec)
+    tasks = [(members, members[0][1] == small) for members in groups.values()]
     jobs = min(len(tasks), len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
                else os.cpu_count() or 1)
     if jobs <= 1:
         done = [_lower_group(*task) for task in tasks]
     else:
+        def cost(task):  # size times laws, the tasks with the wheelset kernels first
+            members, with_kernels = task
+            return members[0][1] * len(members) + 10 * with_kernels
         # the largest tasks first, so the pool does not wait at the end for one of them
-        order = sorted(range(len(tasks)), key=lambda k: -tasks[k][0][0][1] * len(tasks[k][0])
-                       - 10 * tasks[k][1])
+        order = sorted(range(len(tasks)), key=lambda k: cost(tasks[k]), reverse=True)
         # spawn: a fresh interpreter, safe whatever the caller has loaded (numba, threads)
         with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
             futures = {k: pool.submit(_lower_group, *tasks[k]) for k in order}
             done = [futures[k].result() for k in range(len(tasks))]
-    lowered: list = [None] * len(specs)
-    for members, modules in zip(groups.values(), done):
-        for i, m in zip(members, modules):
-            lowered[i] = m
-    by_spec = dict(zip(specs, lowered))
-    for spec, m in zip(specs, lowered):
+    by_spec = {spec: m for (members, _), modules in zip(tasks, done)
+               for spec, m in zip(members, modules)}
+    for spec in specs:
+        m = by_spec[spec]
         yield m if spec[1] == small else with_wheelset(m, by_spec[(spec[0], small, *spec[2:])])
 
 

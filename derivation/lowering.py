@@ -506,13 +506,13 @@ def lower(model: ModelDescription, wheelset: bool = True,
     part = split(model)
     rest = list(part.residual)
     rest_inter = needed(inter, rest)
-    key = None if rests is None else terms_digest(model.states, model.params, rest, rest_inter)
-    if key in (rests or {}):
-        kernels, entries = rests[key]
-    else:
+    if rests is None:
         kernels, entries = _forms(model, rest_inter, rest)
-        if rests is not None:
-            rests[key] = kernels, entries
+    else:
+        key = terms_digest(model.states, model.params, rest, rest_inter)
+        if key not in rests:
+            rests[key] = _forms(model, rest_inter, rest)
+        kernels, entries = rests[key]
     wheel = dataclasses.replace(model, states=part.states)
     wheel_inter = needed(list(part.intermediates), part.outputs)
     digest = terms_digest(wheel.states, model.params, part.outputs, wheel_inter)

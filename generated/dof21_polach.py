@@ -210,7 +210,7 @@ CONTACTS = ("tread", "flange", "profile",)
 #: an array (an int64 at run time): with a literal index numba would compile the kernel
 #: again for each law
 LAW_INDEX = np.arange(2, dtype=np.int64)
-SOURCE_HASH = "ae2d4d365395ab4aa3781edcc471b063b81c3d00669003ce02a54f513722bdf7"
+SOURCE_HASH = "48ca4bf4c58ec54bfa46eca97df81a4722e949415e1c454b9c05a485ee423752"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",
