@@ -59,9 +59,9 @@ def atan_ratio(n, z):
         return total
     root = math.sqrt(z)
     h = math.atan(root) / root
-    sign, factorial = 1.0, 1.0
+    q = 1.0 / (1.0 + z)
+    term = q  # (-1)^k k! (1 + z)^-(k+1)
     for k in range(n):
-        h = (sign * factorial / (1.0 + z) ** (k + 1) - (2 * k + 1) * h) / (2.0 * z)
-        sign = -sign
-        factorial *= k + 1
+        h = (term - (2 * k + 1) * h) / (2.0 * z)
+        term *= -(k + 1) * q
     return h
