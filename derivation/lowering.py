@@ -62,15 +62,19 @@ class UnknownSymbolError(ValueError):
 
 class KernelPrinter(PythonCodePrinter):
     """Prints scalar expressions for numba: float literals, ``math`` functions,
-    ``Piecewise`` as conditional expressions."""
+    ``Piecewise`` as conditional expressions. The integer arguments of the run-time
+    functions are printed as ``int64`` values: numba compiles a called function once
+    more for every literal value of an argument (eleven versions of contact_function
+    for a profile model's residual and Jacobian, 3.7 s of its 7.5 s cold compile)."""
 
     def _print_ContactFunction(self, expr):
         k, n, y = expr.args
-        return f"contact_function(p, {TABLE_BASE}, {int(k)}, {int(n)}, {self._print(y)})"
+        return (f"contact_function(p, int64({TABLE_BASE}), int64({int(k)}), int64({int(n)}), "
+                f"{self._print(y)})")
 
     def _print_AtanRatio(self, expr):
         n, z = expr.args
-        return f"atan_ratio({int(n)}, {self._print(z)})"
+        return f"atan_ratio(int64({int(n)}), {self._print(z)})"
 
     def _print_Rational(self, expr):
         return repr(float(expr))

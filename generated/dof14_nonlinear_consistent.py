@@ -166,6 +166,9 @@ import math
 
 import numpy as np
 from numba import njit
+# the integer arguments of contact_function and atan_ratio are int64 values: numba
+# compiles a called function once more for every literal value of an argument
+from numpy import int64
 
 from railhunt.model.contactfn import contact_function
 
@@ -196,7 +199,7 @@ CONTACTS = ("tread", "flange", "profile",)
 #: an array (an int64 at run time): with a literal index numba would compile the kernel
 #: again for each law
 LAW_INDEX = np.arange(2, dtype=np.int64)
-SOURCE_HASH = "48ca4bf4c58ec54bfa46eca97df81a4722e949415e1c454b9c05a485ee423752"
+SOURCE_HASH = "7409efd787a70aa25f1cf938cf028ecabfe459403e35645a299c3c9abc914f1a"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",
@@ -2655,11 +2658,11 @@ def beta_profile(x, p, out):
     kappa = p[47]
     V = p[p.shape[0] - 1]
     # intermediate terms
-    T_r_L0_11 = contact_function(p, 49, 0, 0, y_w11)  # (profile)
-    T_r_R0_11 = contact_function(p, 49, 1, 0, y_w11)  # (profile)
-    T_delta_L0_11 = contact_function(p, 49, 2, 0, y_w11)  # (profile)
-    T_delta_R0_11 = contact_function(p, 49, 3, 0, y_w11)  # (profile)
-    T_phi_w1_11 = contact_function(p, 49, 4, 1, y_w11)  # (profile)
+    T_r_L0_11 = contact_function(p, int64(49), int64(0), int64(0), y_w11)  # (profile)
+    T_r_R0_11 = contact_function(p, int64(49), int64(1), int64(0), y_w11)  # (profile)
+    T_delta_L0_11 = contact_function(p, int64(49), int64(2), int64(0), y_w11)  # (profile)
+    T_delta_R0_11 = contact_function(p, int64(49), int64(3), int64(0), y_w11)  # (profile)
+    T_phi_w1_11 = contact_function(p, int64(49), int64(4), int64(1), y_w11)  # (profile)
     dr_L11 = T_r_L0_11  # (profile)
     dr_R11 = T_r_R0_11  # (profile)
     sdelta_L11 = math.sin(T_delta_L0_11)  # (profile)
@@ -2688,11 +2691,11 @@ def beta_profile(x, p, out):
     Fn_R11 = math.sqrt((Fs_Rx11*Fs_Rx11) + (Fs_Ry11*Fs_Ry11))  # (19)
     t14 = 1.0/(W*mu)
     beta_11 = Fn_L11*t14 + Fn_R11*t14  # (18)
-    T_r_L0_12 = contact_function(p, 49, 0, 0, y_w12)  # (profile)
-    T_r_R0_12 = contact_function(p, 49, 1, 0, y_w12)  # (profile)
-    T_delta_L0_12 = contact_function(p, 49, 2, 0, y_w12)  # (profile)
-    T_delta_R0_12 = contact_function(p, 49, 3, 0, y_w12)  # (profile)
-    T_phi_w1_12 = contact_function(p, 49, 4, 1, y_w12)  # (profile)
+    T_r_L0_12 = contact_function(p, int64(49), int64(0), int64(0), y_w12)  # (profile)
+    T_r_R0_12 = contact_function(p, int64(49), int64(1), int64(0), y_w12)  # (profile)
+    T_delta_L0_12 = contact_function(p, int64(49), int64(2), int64(0), y_w12)  # (profile)
+    T_delta_R0_12 = contact_function(p, int64(49), int64(3), int64(0), y_w12)  # (profile)
+    T_phi_w1_12 = contact_function(p, int64(49), int64(4), int64(1), y_w12)  # (profile)
     dr_L12 = T_r_L0_12  # (profile)
     dr_R12 = T_r_R0_12  # (profile)
     sdelta_L12 = math.sin(T_delta_L0_12)  # (profile)
@@ -2709,11 +2712,11 @@ def beta_profile(x, p, out):
     Fn_L12 = math.sqrt((Fs_Lx12*Fs_Lx12) + (Fs_Ly12*Fs_Ly12))  # (19)
     Fn_R12 = math.sqrt((Fs_Rx12*Fs_Rx12) + (Fs_Ry12*Fs_Ry12))  # (19)
     beta_12 = Fn_L12*t14 + Fn_R12*t14  # (18)
-    T_r_L0_21 = contact_function(p, 49, 0, 0, y_w21)  # (profile)
-    T_r_R0_21 = contact_function(p, 49, 1, 0, y_w21)  # (profile)
-    T_delta_L0_21 = contact_function(p, 49, 2, 0, y_w21)  # (profile)
-    T_delta_R0_21 = contact_function(p, 49, 3, 0, y_w21)  # (profile)
-    T_phi_w1_21 = contact_function(p, 49, 4, 1, y_w21)  # (profile)
+    T_r_L0_21 = contact_function(p, int64(49), int64(0), int64(0), y_w21)  # (profile)
+    T_r_R0_21 = contact_function(p, int64(49), int64(1), int64(0), y_w21)  # (profile)
+    T_delta_L0_21 = contact_function(p, int64(49), int64(2), int64(0), y_w21)  # (profile)
+    T_delta_R0_21 = contact_function(p, int64(49), int64(3), int64(0), y_w21)  # (profile)
+    T_phi_w1_21 = contact_function(p, int64(49), int64(4), int64(1), y_w21)  # (profile)
     dr_L21 = T_r_L0_21  # (profile)
     dr_R21 = T_r_R0_21  # (profile)
     sdelta_L21 = math.sin(T_delta_L0_21)  # (profile)
@@ -2730,11 +2733,11 @@ def beta_profile(x, p, out):
     Fn_L21 = math.sqrt((Fs_Lx21*Fs_Lx21) + (Fs_Ly21*Fs_Ly21))  # (19)
     Fn_R21 = math.sqrt((Fs_Rx21*Fs_Rx21) + (Fs_Ry21*Fs_Ry21))  # (19)
     beta_21 = Fn_L21*t14 + Fn_R21*t14  # (18)
-    T_r_L0_22 = contact_function(p, 49, 0, 0, y_w22)  # (profile)
-    T_r_R0_22 = contact_function(p, 49, 1, 0, y_w22)  # (profile)
-    T_delta_L0_22 = contact_function(p, 49, 2, 0, y_w22)  # (profile)
-    T_delta_R0_22 = contact_function(p, 49, 3, 0, y_w22)  # (profile)
-    T_phi_w1_22 = contact_function(p, 49, 4, 1, y_w22)  # (profile)
+    T_r_L0_22 = contact_function(p, int64(49), int64(0), int64(0), y_w22)  # (profile)
+    T_r_R0_22 = contact_function(p, int64(49), int64(1), int64(0), y_w22)  # (profile)
+    T_delta_L0_22 = contact_function(p, int64(49), int64(2), int64(0), y_w22)  # (profile)
+    T_delta_R0_22 = contact_function(p, int64(49), int64(3), int64(0), y_w22)  # (profile)
+    T_phi_w1_22 = contact_function(p, int64(49), int64(4), int64(1), y_w22)  # (profile)
     dr_L22 = T_r_L0_22  # (profile)
     dr_R22 = T_r_R0_22  # (profile)
     sdelta_L22 = math.sin(T_delta_L0_22)  # (profile)
@@ -2786,11 +2789,11 @@ def creep_norms_profile(x, p, out):
     kappa = p[47]
     V = p[p.shape[0] - 1]
     # intermediate terms
-    T_r_L0_11 = contact_function(p, 49, 0, 0, y_w11)  # (profile)
-    T_r_R0_11 = contact_function(p, 49, 1, 0, y_w11)  # (profile)
-    T_delta_L0_11 = contact_function(p, 49, 2, 0, y_w11)  # (profile)
-    T_delta_R0_11 = contact_function(p, 49, 3, 0, y_w11)  # (profile)
-    T_phi_w1_11 = contact_function(p, 49, 4, 1, y_w11)  # (profile)
+    T_r_L0_11 = contact_function(p, int64(49), int64(0), int64(0), y_w11)  # (profile)
+    T_r_R0_11 = contact_function(p, int64(49), int64(1), int64(0), y_w11)  # (profile)
+    T_delta_L0_11 = contact_function(p, int64(49), int64(2), int64(0), y_w11)  # (profile)
+    T_delta_R0_11 = contact_function(p, int64(49), int64(3), int64(0), y_w11)  # (profile)
+    T_phi_w1_11 = contact_function(p, int64(49), int64(4), int64(1), y_w11)  # (profile)
     dr_L11 = T_r_L0_11  # (profile)
     dr_R11 = T_r_R0_11  # (profile)
     sdelta_L11 = math.sin(T_delta_L0_11)  # (profile)
@@ -2817,11 +2820,11 @@ def creep_norms_profile(x, p, out):
     Fs_Ry11 = -dr_R11*t9 - sdelta_R11*t13 - t12  # (16b)
     Fn_L11 = math.sqrt((Fs_Lx11*Fs_Lx11) + (Fs_Ly11*Fs_Ly11))  # (19)
     Fn_R11 = math.sqrt((Fs_Rx11*Fs_Rx11) + (Fs_Ry11*Fs_Ry11))  # (19)
-    T_r_L0_12 = contact_function(p, 49, 0, 0, y_w12)  # (profile)
-    T_r_R0_12 = contact_function(p, 49, 1, 0, y_w12)  # (profile)
-    T_delta_L0_12 = contact_function(p, 49, 2, 0, y_w12)  # (profile)
-    T_delta_R0_12 = contact_function(p, 49, 3, 0, y_w12)  # (profile)
-    T_phi_w1_12 = contact_function(p, 49, 4, 1, y_w12)  # (profile)
+    T_r_L0_12 = contact_function(p, int64(49), int64(0), int64(0), y_w12)  # (profile)
+    T_r_R0_12 = contact_function(p, int64(49), int64(1), int64(0), y_w12)  # (profile)
+    T_delta_L0_12 = contact_function(p, int64(49), int64(2), int64(0), y_w12)  # (profile)
+    T_delta_R0_12 = contact_function(p, int64(49), int64(3), int64(0), y_w12)  # (profile)
+    T_phi_w1_12 = contact_function(p, int64(49), int64(4), int64(1), y_w12)  # (profile)
     dr_L12 = T_r_L0_12  # (profile)
     dr_R12 = T_r_R0_12  # (profile)
     sdelta_L12 = math.sin(T_delta_L0_12)  # (profile)
@@ -2837,11 +2840,11 @@ def creep_norms_profile(x, p, out):
     Fs_Ry12 = -dr_R12*t15 - sdelta_R12*t13 - t16  # (16b)
     Fn_L12 = math.sqrt((Fs_Lx12*Fs_Lx12) + (Fs_Ly12*Fs_Ly12))  # (19)
     Fn_R12 = math.sqrt((Fs_Rx12*Fs_Rx12) + (Fs_Ry12*Fs_Ry12))  # (19)
-    T_r_L0_21 = contact_function(p, 49, 0, 0, y_w21)  # (profile)
-    T_r_R0_21 = contact_function(p, 49, 1, 0, y_w21)  # (profile)
-    T_delta_L0_21 = contact_function(p, 49, 2, 0, y_w21)  # (profile)
-    T_delta_R0_21 = contact_function(p, 49, 3, 0, y_w21)  # (profile)
-    T_phi_w1_21 = contact_function(p, 49, 4, 1, y_w21)  # (profile)
+    T_r_L0_21 = contact_function(p, int64(49), int64(0), int64(0), y_w21)  # (profile)
+    T_r_R0_21 = contact_function(p, int64(49), int64(1), int64(0), y_w21)  # (profile)
+    T_delta_L0_21 = contact_function(p, int64(49), int64(2), int64(0), y_w21)  # (profile)
+    T_delta_R0_21 = contact_function(p, int64(49), int64(3), int64(0), y_w21)  # (profile)
+    T_phi_w1_21 = contact_function(p, int64(49), int64(4), int64(1), y_w21)  # (profile)
     dr_L21 = T_r_L0_21  # (profile)
     dr_R21 = T_r_R0_21  # (profile)
     sdelta_L21 = math.sin(T_delta_L0_21)  # (profile)
@@ -2857,11 +2860,11 @@ def creep_norms_profile(x, p, out):
     Fs_Ry21 = -dr_R21*t18 - sdelta_R21*t13 - t19  # (16b)
     Fn_L21 = math.sqrt((Fs_Lx21*Fs_Lx21) + (Fs_Ly21*Fs_Ly21))  # (19)
     Fn_R21 = math.sqrt((Fs_Rx21*Fs_Rx21) + (Fs_Ry21*Fs_Ry21))  # (19)
-    T_r_L0_22 = contact_function(p, 49, 0, 0, y_w22)  # (profile)
-    T_r_R0_22 = contact_function(p, 49, 1, 0, y_w22)  # (profile)
-    T_delta_L0_22 = contact_function(p, 49, 2, 0, y_w22)  # (profile)
-    T_delta_R0_22 = contact_function(p, 49, 3, 0, y_w22)  # (profile)
-    T_phi_w1_22 = contact_function(p, 49, 4, 1, y_w22)  # (profile)
+    T_r_L0_22 = contact_function(p, int64(49), int64(0), int64(0), y_w22)  # (profile)
+    T_r_R0_22 = contact_function(p, int64(49), int64(1), int64(0), y_w22)  # (profile)
+    T_delta_L0_22 = contact_function(p, int64(49), int64(2), int64(0), y_w22)  # (profile)
+    T_delta_R0_22 = contact_function(p, int64(49), int64(3), int64(0), y_w22)  # (profile)
+    T_phi_w1_22 = contact_function(p, int64(49), int64(4), int64(1), y_w22)  # (profile)
     dr_L22 = T_r_L0_22  # (profile)
     dr_R22 = T_r_R0_22  # (profile)
     sdelta_L22 = math.sin(T_delta_L0_22)  # (profile)

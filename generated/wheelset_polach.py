@@ -16,6 +16,9 @@ terms are the first one's renamed, checked when they are generated.
 import math
 
 from numba import njit
+# the integer arguments of contact_function and atan_ratio are int64 values: numba
+# compiles a called function once more for every literal value of an argument
+from numpy import int64
 
 from railhunt.model.creepfn import atan_ratio
 
@@ -90,7 +93,7 @@ def _wheelset_residual(x, p, law, out, iy, ipsi, iyd, ipsid):
     s_L11 = t25*((Fs_Lx11*Fs_Lx11) + (Fs_Ly11*Fs_Ly11))/(mu_L11*mu_L11)  # (polach)
     t26 = (kS*kS)
     z_L11 = s_L11*t26  # (polach)
-    h0_L11 = atan_ratio(0, z_L11)  # (polach)
+    h0_L11 = atan_ratio(int64(0), z_L11)  # (polach)
     t27 = (0.5)*kS
     t28 = (kA*kA)
     t29 = (0.5)*kA
@@ -101,7 +104,7 @@ def _wheelset_residual(x, p, law, out, iy, ipsi, iyd, ipsid):
     mu_R11 = mu*(mu_ratio + t24*math.exp(-mu_decay*w_R11))  # (polach)
     s_R11 = t25*((Fs_Rx11*Fs_Rx11) + (Fs_Ry11*Fs_Ry11))/(mu_R11*mu_R11)  # (polach)
     z_R11 = s_R11*t26  # (polach)
-    h0_R11 = atan_ratio(0, z_R11)  # (polach)
+    h0_R11 = atan_ratio(int64(0), z_R11)  # (polach)
     c_R11 = h0_R11*t27 + t29/(s_R11*t28 + 1.0)  # (polach)
     e_fl11 = ((-delta + y_w11) if (delta < y_w11) else (delta + y_w11) if (delta < -y_w11) else (0.0))  # (flange)
     # common subexpressions
@@ -190,8 +193,8 @@ def _wheelset_jacobian(x, p, law, out, iy, ipsi, iyd, ipsid):
     s_L11 = t28*t30  # (polach)
     t31 = (kS*kS)
     z_L11 = s_L11*t31  # (polach)
-    h0_L11 = atan_ratio(0, z_L11)  # (polach)
-    h1_L11 = atan_ratio(1, z_L11)  # (polach)
+    h0_L11 = atan_ratio(int64(0), z_L11)  # (polach)
+    h1_L11 = atan_ratio(int64(1), z_L11)  # (polach)
     t32 = (0.5)*kS
     t33 = (kA*kA)
     t34 = s_L11*t33 + 1.0
@@ -207,8 +210,8 @@ def _wheelset_jacobian(x, p, law, out, iy, ipsi, iyd, ipsid):
     t38 = t29*((Fs_Rx11*Fs_Rx11) + (Fs_Ry11*Fs_Ry11))
     s_R11 = t37*t38  # (polach)
     z_R11 = s_R11*t31  # (polach)
-    h0_R11 = atan_ratio(0, z_R11)  # (polach)
-    h1_R11 = atan_ratio(1, z_R11)  # (polach)
+    h0_R11 = atan_ratio(int64(0), z_R11)  # (polach)
+    h1_R11 = atan_ratio(int64(1), z_R11)  # (polach)
     t39 = s_R11*t33 + 1.0
     c_R11 = h0_R11*t32 + t35/t39  # (polach)
     H_fl11 = ((1.0) if (delta < -y_w11) or (delta < y_w11) else (0.0))  # (flange)
@@ -429,9 +432,9 @@ def _wheelset_B(x, p, law, u, v, out, iy, ipsi, iyd, ipsid):
     s_L11 = t26*t31  # (polach)
     t32 = (kS*kS)
     z_L11 = s_L11*t32  # (polach)
-    h0_L11 = atan_ratio(0, z_L11)  # (polach)
-    h1_L11 = atan_ratio(1, z_L11)  # (polach)
-    h2_L11 = atan_ratio(2, z_L11)  # (polach)
+    h0_L11 = atan_ratio(int64(0), z_L11)  # (polach)
+    h1_L11 = atan_ratio(int64(1), z_L11)  # (polach)
+    h2_L11 = atan_ratio(int64(2), z_L11)  # (polach)
     t33 = (0.5)*kS
     t34 = (kA*kA)
     t35 = s_L11*t34 + 1.0
@@ -448,9 +451,9 @@ def _wheelset_B(x, p, law, u, v, out, iy, ipsi, iyd, ipsid):
     t40 = t30*t39
     s_R11 = t38*t40  # (polach)
     z_R11 = s_R11*t32  # (polach)
-    h0_R11 = atan_ratio(0, z_R11)  # (polach)
-    h1_R11 = atan_ratio(1, z_R11)  # (polach)
-    h2_R11 = atan_ratio(2, z_R11)  # (polach)
+    h0_R11 = atan_ratio(int64(0), z_R11)  # (polach)
+    h1_R11 = atan_ratio(int64(1), z_R11)  # (polach)
+    h2_R11 = atan_ratio(int64(2), z_R11)  # (polach)
     t41 = s_R11*t34 + 1.0
     c_R11 = h0_R11*t33 + t36/t41  # (polach)
     t42 = a*u3
@@ -688,9 +691,9 @@ def _wheelset_C(x, p, law, u, v, w, out, iy, ipsi, iyd, ipsid):
     s_L11 = t27*t32  # (polach)
     t33 = (kS*kS)
     z_L11 = s_L11*t33  # (polach)
-    h1_L11 = atan_ratio(1, z_L11)  # (polach)
-    h2_L11 = atan_ratio(2, z_L11)  # (polach)
-    h3_L11 = atan_ratio(3, z_L11)  # (polach)
+    h1_L11 = atan_ratio(int64(1), z_L11)  # (polach)
+    h2_L11 = atan_ratio(int64(2), z_L11)  # (polach)
+    h3_L11 = atan_ratio(int64(3), z_L11)  # (polach)
     vx_R11 = t21  # (polach)
     vy_R11 = lam*r0*t9*y_w11_dot - t22 - t23 + y_w11_dot  # (polach)
     w_R11 = math.sqrt((vx_R11*vx_R11) + (vy_R11*vy_R11))  # (polach)
@@ -703,9 +706,9 @@ def _wheelset_C(x, p, law, u, v, w, out, iy, ipsi, iyd, ipsid):
     t38 = t31*t37
     s_R11 = t36*t38  # (polach)
     z_R11 = s_R11*t33  # (polach)
-    h1_R11 = atan_ratio(1, z_R11)  # (polach)
-    h2_R11 = atan_ratio(2, z_R11)  # (polach)
-    h3_R11 = atan_ratio(3, z_R11)  # (polach)
+    h1_R11 = atan_ratio(int64(1), z_R11)  # (polach)
+    h2_R11 = atan_ratio(int64(2), z_R11)  # (polach)
+    h3_R11 = atan_ratio(int64(3), z_R11)  # (polach)
     t39 = a*u3
     t40 = t3*u0
     t41 = f33*t40 + t2*t39
@@ -1117,8 +1120,8 @@ def _wheelset_dfdp(x, p, law, out, iy, ipsi, iyd, ipsid):
     s_L11 = t33*t45  # (polach)
     t46 = (kS*kS)
     z_L11 = s_L11*t46  # (polach)
-    h0_L11 = atan_ratio(0, z_L11)  # (polach)
-    h1_L11 = atan_ratio(1, z_L11)  # (polach)
+    h0_L11 = atan_ratio(int64(0), z_L11)  # (polach)
+    h1_L11 = atan_ratio(int64(1), z_L11)  # (polach)
     t47 = (0.5)*h0_L11
     t48 = (kA*kA)
     t49 = s_L11*t48
@@ -1138,8 +1141,8 @@ def _wheelset_dfdp(x, p, law, out, iy, ipsi, iyd, ipsid):
     t57 = t44*t56
     s_R11 = t55*t57  # (polach)
     z_R11 = s_R11*t46  # (polach)
-    h0_R11 = atan_ratio(0, z_R11)  # (polach)
-    h1_R11 = atan_ratio(1, z_R11)  # (polach)
+    h0_R11 = atan_ratio(int64(0), z_R11)  # (polach)
+    h1_R11 = atan_ratio(int64(1), z_R11)  # (polach)
     t58 = (0.5)*h0_R11
     t59 = s_R11*t48
     t60 = t59 + 1.0
@@ -1610,9 +1613,9 @@ def _wheelset_djvdp(x, p, law, v, out, iy, ipsi, iyd, ipsid):
     s_L11 = t34*t47  # (polach)
     t48 = (kS*kS)
     z_L11 = s_L11*t48  # (polach)
-    h0_L11 = atan_ratio(0, z_L11)  # (polach)
-    h1_L11 = atan_ratio(1, z_L11)  # (polach)
-    h2_L11 = atan_ratio(2, z_L11)  # (polach)
+    h0_L11 = atan_ratio(int64(0), z_L11)  # (polach)
+    h1_L11 = atan_ratio(int64(1), z_L11)  # (polach)
+    h2_L11 = atan_ratio(int64(2), z_L11)  # (polach)
     t49 = (0.5)*h0_L11
     t50 = (kA*kA)
     t51 = s_L11*t50
@@ -1633,9 +1636,9 @@ def _wheelset_djvdp(x, p, law, v, out, iy, ipsi, iyd, ipsid):
     t60 = t46*t59
     s_R11 = t58*t60  # (polach)
     z_R11 = s_R11*t48  # (polach)
-    h0_R11 = atan_ratio(0, z_R11)  # (polach)
-    h1_R11 = atan_ratio(1, z_R11)  # (polach)
-    h2_R11 = atan_ratio(2, z_R11)  # (polach)
+    h0_R11 = atan_ratio(int64(0), z_R11)  # (polach)
+    h1_R11 = atan_ratio(int64(1), z_R11)  # (polach)
+    h2_R11 = atan_ratio(int64(2), z_R11)  # (polach)
     t61 = (0.5)*h0_R11
     t62 = s_R11*t50
     t63 = t62 + 1.0

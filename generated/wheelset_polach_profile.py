@@ -15,6 +15,9 @@ wheelset's terms are the first one's renamed, checked when they are generated.
 import math
 
 from numba import njit
+# the integer arguments of contact_function and atan_ratio are int64 values: numba
+# compiles a called function once more for every literal value of an argument
+from numpy import int64
 
 from railhunt.model.contactfn import contact_function
 from railhunt.model.creepfn import atan_ratio
@@ -48,12 +51,12 @@ def _wheelset_residual_profile(x, p, out, iy, ipsi, iyd, ipsid):
     phise = p[48]
     V = p[p.shape[0] - 1]
     # intermediate terms
-    T_r_L0_11 = contact_function(p, 49, 0, 0, y_w11)  # (profile)
-    T_r_R0_11 = contact_function(p, 49, 1, 0, y_w11)  # (profile)
-    T_delta_L0_11 = contact_function(p, 49, 2, 0, y_w11)  # (profile)
-    T_delta_R0_11 = contact_function(p, 49, 3, 0, y_w11)  # (profile)
-    T_phi_w0_11 = contact_function(p, 49, 4, 0, y_w11)  # (profile)
-    T_phi_w1_11 = contact_function(p, 49, 4, 1, y_w11)  # (profile)
+    T_r_L0_11 = contact_function(p, int64(49), int64(0), int64(0), y_w11)  # (profile)
+    T_r_R0_11 = contact_function(p, int64(49), int64(1), int64(0), y_w11)  # (profile)
+    T_delta_L0_11 = contact_function(p, int64(49), int64(2), int64(0), y_w11)  # (profile)
+    T_delta_R0_11 = contact_function(p, int64(49), int64(3), int64(0), y_w11)  # (profile)
+    T_phi_w0_11 = contact_function(p, int64(49), int64(4), int64(0), y_w11)  # (profile)
+    T_phi_w1_11 = contact_function(p, int64(49), int64(4), int64(1), y_w11)  # (profile)
     dr_L11 = T_r_L0_11  # (profile)
     dr_R11 = T_r_R0_11  # (profile)
     sdelta_L11 = math.sin(T_delta_L0_11)  # (profile)
@@ -102,7 +105,7 @@ def _wheelset_residual_profile(x, p, out, iy, ipsi, iyd, ipsid):
     s_L11 = t23*((Fs_Lx11*Fs_Lx11) + (Fs_Ly11*Fs_Ly11))/(mu_L11*mu_L11)  # (polach)
     t24 = (kS*kS)
     z_L11 = s_L11*t24  # (polach)
-    h0_L11 = atan_ratio(0, z_L11)  # (polach)
+    h0_L11 = atan_ratio(int64(0), z_L11)  # (polach)
     t25 = (0.5)*kS
     t26 = (kA*kA)
     t27 = (0.5)*kA
@@ -113,7 +116,7 @@ def _wheelset_residual_profile(x, p, out, iy, ipsi, iyd, ipsid):
     mu_R11 = mu*(mu_ratio + t22*math.exp(-mu_decay*w_R11))  # (polach)
     s_R11 = t23*((Fs_Rx11*Fs_Rx11) + (Fs_Ry11*Fs_Ry11))/(mu_R11*mu_R11)  # (polach)
     z_R11 = s_R11*t24  # (polach)
-    h0_R11 = atan_ratio(0, z_R11)  # (polach)
+    h0_R11 = atan_ratio(int64(0), z_R11)  # (polach)
     c_R11 = h0_R11*t25 + t27/(s_R11*t26 + 1.0)  # (polach)
     # common subexpressions
     t28 = (1.0/mw)
@@ -153,17 +156,17 @@ def _wheelset_jacobian_profile(x, p, out, iy, ipsi, iyd, ipsid):
     phise = p[48]
     V = p[p.shape[0] - 1]
     # intermediate terms
-    T_r_L0_11 = contact_function(p, 49, 0, 0, y_w11)  # (profile)
-    T_r_L1_11 = contact_function(p, 49, 0, 1, y_w11)  # (profile)
-    T_r_R0_11 = contact_function(p, 49, 1, 0, y_w11)  # (profile)
-    T_r_R1_11 = contact_function(p, 49, 1, 1, y_w11)  # (profile)
-    T_delta_L0_11 = contact_function(p, 49, 2, 0, y_w11)  # (profile)
-    T_delta_L1_11 = contact_function(p, 49, 2, 1, y_w11)  # (profile)
-    T_delta_R0_11 = contact_function(p, 49, 3, 0, y_w11)  # (profile)
-    T_delta_R1_11 = contact_function(p, 49, 3, 1, y_w11)  # (profile)
-    T_phi_w0_11 = contact_function(p, 49, 4, 0, y_w11)  # (profile)
-    T_phi_w1_11 = contact_function(p, 49, 4, 1, y_w11)  # (profile)
-    T_phi_w2_11 = contact_function(p, 49, 4, 2, y_w11)  # (profile)
+    T_r_L0_11 = contact_function(p, int64(49), int64(0), int64(0), y_w11)  # (profile)
+    T_r_L1_11 = contact_function(p, int64(49), int64(0), int64(1), y_w11)  # (profile)
+    T_r_R0_11 = contact_function(p, int64(49), int64(1), int64(0), y_w11)  # (profile)
+    T_r_R1_11 = contact_function(p, int64(49), int64(1), int64(1), y_w11)  # (profile)
+    T_delta_L0_11 = contact_function(p, int64(49), int64(2), int64(0), y_w11)  # (profile)
+    T_delta_L1_11 = contact_function(p, int64(49), int64(2), int64(1), y_w11)  # (profile)
+    T_delta_R0_11 = contact_function(p, int64(49), int64(3), int64(0), y_w11)  # (profile)
+    T_delta_R1_11 = contact_function(p, int64(49), int64(3), int64(1), y_w11)  # (profile)
+    T_phi_w0_11 = contact_function(p, int64(49), int64(4), int64(0), y_w11)  # (profile)
+    T_phi_w1_11 = contact_function(p, int64(49), int64(4), int64(1), y_w11)  # (profile)
+    T_phi_w2_11 = contact_function(p, int64(49), int64(4), int64(2), y_w11)  # (profile)
     dr_L11 = T_r_L0_11  # (profile)
     dr_R11 = T_r_R0_11  # (profile)
     sdelta_L11 = math.sin(T_delta_L0_11)  # (profile)
@@ -216,8 +219,8 @@ def _wheelset_jacobian_profile(x, p, out, iy, ipsi, iyd, ipsid):
     s_L11 = t25*t28  # (polach)
     t29 = (kS*kS)
     z_L11 = s_L11*t29  # (polach)
-    h0_L11 = atan_ratio(0, z_L11)  # (polach)
-    h1_L11 = atan_ratio(1, z_L11)  # (polach)
+    h0_L11 = atan_ratio(int64(0), z_L11)  # (polach)
+    h1_L11 = atan_ratio(int64(1), z_L11)  # (polach)
     t30 = (0.5)*kS
     t31 = (kA*kA)
     t32 = s_L11*t31 + 1.0
@@ -233,8 +236,8 @@ def _wheelset_jacobian_profile(x, p, out, iy, ipsi, iyd, ipsid):
     t36 = t27*((Fs_Rx11*Fs_Rx11) + (Fs_Ry11*Fs_Ry11))
     s_R11 = t35*t36  # (polach)
     z_R11 = s_R11*t29  # (polach)
-    h0_R11 = atan_ratio(0, z_R11)  # (polach)
-    h1_R11 = atan_ratio(1, z_R11)  # (polach)
+    h0_R11 = atan_ratio(int64(0), z_R11)  # (polach)
+    h1_R11 = atan_ratio(int64(1), z_R11)  # (polach)
     t37 = s_R11*t31 + 1.0
     c_R11 = h0_R11*t30 + t33/t37  # (polach)
     d_T_r_L0_11__y_w11 = T_r_L1_11  # (profile)
@@ -436,22 +439,22 @@ def _wheelset_B_profile(x, p, u, v, out, iy, ipsi, iyd, ipsid):
     v2 = v[iyd]
     v3 = v[ipsid]
     # intermediate terms
-    T_r_L0_11 = contact_function(p, 49, 0, 0, y_w11)  # (profile)
-    T_r_L1_11 = contact_function(p, 49, 0, 1, y_w11)  # (profile)
-    T_r_L2_11 = contact_function(p, 49, 0, 2, y_w11)  # (profile)
-    T_r_R0_11 = contact_function(p, 49, 1, 0, y_w11)  # (profile)
-    T_r_R1_11 = contact_function(p, 49, 1, 1, y_w11)  # (profile)
-    T_r_R2_11 = contact_function(p, 49, 1, 2, y_w11)  # (profile)
-    T_delta_L0_11 = contact_function(p, 49, 2, 0, y_w11)  # (profile)
-    T_delta_L1_11 = contact_function(p, 49, 2, 1, y_w11)  # (profile)
-    T_delta_L2_11 = contact_function(p, 49, 2, 2, y_w11)  # (profile)
-    T_delta_R0_11 = contact_function(p, 49, 3, 0, y_w11)  # (profile)
-    T_delta_R1_11 = contact_function(p, 49, 3, 1, y_w11)  # (profile)
-    T_delta_R2_11 = contact_function(p, 49, 3, 2, y_w11)  # (profile)
-    T_phi_w0_11 = contact_function(p, 49, 4, 0, y_w11)  # (profile)
-    T_phi_w1_11 = contact_function(p, 49, 4, 1, y_w11)  # (profile)
-    T_phi_w2_11 = contact_function(p, 49, 4, 2, y_w11)  # (profile)
-    T_phi_w3_11 = contact_function(p, 49, 4, 3, y_w11)  # (profile)
+    T_r_L0_11 = contact_function(p, int64(49), int64(0), int64(0), y_w11)  # (profile)
+    T_r_L1_11 = contact_function(p, int64(49), int64(0), int64(1), y_w11)  # (profile)
+    T_r_L2_11 = contact_function(p, int64(49), int64(0), int64(2), y_w11)  # (profile)
+    T_r_R0_11 = contact_function(p, int64(49), int64(1), int64(0), y_w11)  # (profile)
+    T_r_R1_11 = contact_function(p, int64(49), int64(1), int64(1), y_w11)  # (profile)
+    T_r_R2_11 = contact_function(p, int64(49), int64(1), int64(2), y_w11)  # (profile)
+    T_delta_L0_11 = contact_function(p, int64(49), int64(2), int64(0), y_w11)  # (profile)
+    T_delta_L1_11 = contact_function(p, int64(49), int64(2), int64(1), y_w11)  # (profile)
+    T_delta_L2_11 = contact_function(p, int64(49), int64(2), int64(2), y_w11)  # (profile)
+    T_delta_R0_11 = contact_function(p, int64(49), int64(3), int64(0), y_w11)  # (profile)
+    T_delta_R1_11 = contact_function(p, int64(49), int64(3), int64(1), y_w11)  # (profile)
+    T_delta_R2_11 = contact_function(p, int64(49), int64(3), int64(2), y_w11)  # (profile)
+    T_phi_w0_11 = contact_function(p, int64(49), int64(4), int64(0), y_w11)  # (profile)
+    T_phi_w1_11 = contact_function(p, int64(49), int64(4), int64(1), y_w11)  # (profile)
+    T_phi_w2_11 = contact_function(p, int64(49), int64(4), int64(2), y_w11)  # (profile)
+    T_phi_w3_11 = contact_function(p, int64(49), int64(4), int64(3), y_w11)  # (profile)
     dr_L11 = T_r_L0_11  # (profile)
     dr_R11 = T_r_R0_11  # (profile)
     t0 = math.sin(T_delta_L0_11)
@@ -506,9 +509,9 @@ def _wheelset_B_profile(x, p, u, v, out, iy, ipsi, iyd, ipsid):
     s_L11 = t26*t32  # (polach)
     t33 = (kS*kS)
     z_L11 = s_L11*t33  # (polach)
-    h0_L11 = atan_ratio(0, z_L11)  # (polach)
-    h1_L11 = atan_ratio(1, z_L11)  # (polach)
-    h2_L11 = atan_ratio(2, z_L11)  # (polach)
+    h0_L11 = atan_ratio(int64(0), z_L11)  # (polach)
+    h1_L11 = atan_ratio(int64(1), z_L11)  # (polach)
+    h2_L11 = atan_ratio(int64(2), z_L11)  # (polach)
     t34 = (0.5)*kS
     t35 = (kA*kA)
     t36 = s_L11*t35 + 1.0
@@ -525,9 +528,9 @@ def _wheelset_B_profile(x, p, u, v, out, iy, ipsi, iyd, ipsid):
     t41 = t31*t40
     s_R11 = t39*t41  # (polach)
     z_R11 = s_R11*t33  # (polach)
-    h0_R11 = atan_ratio(0, z_R11)  # (polach)
-    h1_R11 = atan_ratio(1, z_R11)  # (polach)
-    h2_R11 = atan_ratio(2, z_R11)  # (polach)
+    h0_R11 = atan_ratio(int64(0), z_R11)  # (polach)
+    h1_R11 = atan_ratio(int64(1), z_R11)  # (polach)
+    h2_R11 = atan_ratio(int64(2), z_R11)  # (polach)
     t42 = s_R11*t35 + 1.0
     c_R11 = h0_R11*t34 + t37/t42  # (polach)
     du_T_r_L0_11 = T_r_L1_11*u0  # (profile)
@@ -786,27 +789,27 @@ def _wheelset_C_profile(x, p, u, v, w, out, iy, ipsi, iyd, ipsid):
     w2 = w[iyd]
     w3 = w[ipsid]
     # intermediate terms
-    T_r_L0_11 = contact_function(p, 49, 0, 0, y_w11)  # (profile)
-    T_r_L1_11 = contact_function(p, 49, 0, 1, y_w11)  # (profile)
-    T_r_L2_11 = contact_function(p, 49, 0, 2, y_w11)  # (profile)
-    T_r_L3_11 = contact_function(p, 49, 0, 3, y_w11)  # (profile)
-    T_r_R0_11 = contact_function(p, 49, 1, 0, y_w11)  # (profile)
-    T_r_R1_11 = contact_function(p, 49, 1, 1, y_w11)  # (profile)
-    T_r_R2_11 = contact_function(p, 49, 1, 2, y_w11)  # (profile)
-    T_r_R3_11 = contact_function(p, 49, 1, 3, y_w11)  # (profile)
-    T_delta_L0_11 = contact_function(p, 49, 2, 0, y_w11)  # (profile)
-    T_delta_L1_11 = contact_function(p, 49, 2, 1, y_w11)  # (profile)
-    T_delta_L2_11 = contact_function(p, 49, 2, 2, y_w11)  # (profile)
-    T_delta_L3_11 = contact_function(p, 49, 2, 3, y_w11)  # (profile)
-    T_delta_R0_11 = contact_function(p, 49, 3, 0, y_w11)  # (profile)
-    T_delta_R1_11 = contact_function(p, 49, 3, 1, y_w11)  # (profile)
-    T_delta_R2_11 = contact_function(p, 49, 3, 2, y_w11)  # (profile)
-    T_delta_R3_11 = contact_function(p, 49, 3, 3, y_w11)  # (profile)
-    T_phi_w0_11 = contact_function(p, 49, 4, 0, y_w11)  # (profile)
-    T_phi_w1_11 = contact_function(p, 49, 4, 1, y_w11)  # (profile)
-    T_phi_w2_11 = contact_function(p, 49, 4, 2, y_w11)  # (profile)
-    T_phi_w3_11 = contact_function(p, 49, 4, 3, y_w11)  # (profile)
-    T_phi_w4_11 = contact_function(p, 49, 4, 4, y_w11)  # (profile)
+    T_r_L0_11 = contact_function(p, int64(49), int64(0), int64(0), y_w11)  # (profile)
+    T_r_L1_11 = contact_function(p, int64(49), int64(0), int64(1), y_w11)  # (profile)
+    T_r_L2_11 = contact_function(p, int64(49), int64(0), int64(2), y_w11)  # (profile)
+    T_r_L3_11 = contact_function(p, int64(49), int64(0), int64(3), y_w11)  # (profile)
+    T_r_R0_11 = contact_function(p, int64(49), int64(1), int64(0), y_w11)  # (profile)
+    T_r_R1_11 = contact_function(p, int64(49), int64(1), int64(1), y_w11)  # (profile)
+    T_r_R2_11 = contact_function(p, int64(49), int64(1), int64(2), y_w11)  # (profile)
+    T_r_R3_11 = contact_function(p, int64(49), int64(1), int64(3), y_w11)  # (profile)
+    T_delta_L0_11 = contact_function(p, int64(49), int64(2), int64(0), y_w11)  # (profile)
+    T_delta_L1_11 = contact_function(p, int64(49), int64(2), int64(1), y_w11)  # (profile)
+    T_delta_L2_11 = contact_function(p, int64(49), int64(2), int64(2), y_w11)  # (profile)
+    T_delta_L3_11 = contact_function(p, int64(49), int64(2), int64(3), y_w11)  # (profile)
+    T_delta_R0_11 = contact_function(p, int64(49), int64(3), int64(0), y_w11)  # (profile)
+    T_delta_R1_11 = contact_function(p, int64(49), int64(3), int64(1), y_w11)  # (profile)
+    T_delta_R2_11 = contact_function(p, int64(49), int64(3), int64(2), y_w11)  # (profile)
+    T_delta_R3_11 = contact_function(p, int64(49), int64(3), int64(3), y_w11)  # (profile)
+    T_phi_w0_11 = contact_function(p, int64(49), int64(4), int64(0), y_w11)  # (profile)
+    T_phi_w1_11 = contact_function(p, int64(49), int64(4), int64(1), y_w11)  # (profile)
+    T_phi_w2_11 = contact_function(p, int64(49), int64(4), int64(2), y_w11)  # (profile)
+    T_phi_w3_11 = contact_function(p, int64(49), int64(4), int64(3), y_w11)  # (profile)
+    T_phi_w4_11 = contact_function(p, int64(49), int64(4), int64(4), y_w11)  # (profile)
     dr_L11 = T_r_L0_11  # (profile)
     dr_R11 = T_r_R0_11  # (profile)
     t0 = math.sin(T_delta_L0_11)
@@ -862,10 +865,10 @@ def _wheelset_C_profile(x, p, u, v, w, out, iy, ipsi, iyd, ipsid):
     s_L11 = t27*t33  # (polach)
     t34 = (kS*kS)
     z_L11 = s_L11*t34  # (polach)
-    h0_L11 = atan_ratio(0, z_L11)  # (polach)
-    h1_L11 = atan_ratio(1, z_L11)  # (polach)
-    h2_L11 = atan_ratio(2, z_L11)  # (polach)
-    h3_L11 = atan_ratio(3, z_L11)  # (polach)
+    h0_L11 = atan_ratio(int64(0), z_L11)  # (polach)
+    h1_L11 = atan_ratio(int64(1), z_L11)  # (polach)
+    h2_L11 = atan_ratio(int64(2), z_L11)  # (polach)
+    h3_L11 = atan_ratio(int64(3), z_L11)  # (polach)
     t35 = (0.5)*kS
     t36 = (kA*kA)
     t37 = s_L11*t36 + 1.0
@@ -883,10 +886,10 @@ def _wheelset_C_profile(x, p, u, v, w, out, iy, ipsi, iyd, ipsid):
     t43 = t32*t42
     s_R11 = t41*t43  # (polach)
     z_R11 = s_R11*t34  # (polach)
-    h0_R11 = atan_ratio(0, z_R11)  # (polach)
-    h1_R11 = atan_ratio(1, z_R11)  # (polach)
-    h2_R11 = atan_ratio(2, z_R11)  # (polach)
-    h3_R11 = atan_ratio(3, z_R11)  # (polach)
+    h0_R11 = atan_ratio(int64(0), z_R11)  # (polach)
+    h1_R11 = atan_ratio(int64(1), z_R11)  # (polach)
+    h2_R11 = atan_ratio(int64(2), z_R11)  # (polach)
+    h3_R11 = atan_ratio(int64(3), z_R11)  # (polach)
     t44 = s_R11*t36 + 1.0
     c_R11 = h0_R11*t35 + t38/t44  # (polach)
     du_T_r_L0_11 = T_r_L1_11*u0  # (profile)
@@ -1442,12 +1445,12 @@ def _wheelset_dfdp_profile(x, p, out, iy, ipsi, iyd, ipsid):
     phise = p[48]
     V = p[p.shape[0] - 1]
     # intermediate terms
-    T_r_L0_11 = contact_function(p, 49, 0, 0, y_w11)  # (profile)
-    T_r_R0_11 = contact_function(p, 49, 1, 0, y_w11)  # (profile)
-    T_delta_L0_11 = contact_function(p, 49, 2, 0, y_w11)  # (profile)
-    T_delta_R0_11 = contact_function(p, 49, 3, 0, y_w11)  # (profile)
-    T_phi_w0_11 = contact_function(p, 49, 4, 0, y_w11)  # (profile)
-    T_phi_w1_11 = contact_function(p, 49, 4, 1, y_w11)  # (profile)
+    T_r_L0_11 = contact_function(p, int64(49), int64(0), int64(0), y_w11)  # (profile)
+    T_r_R0_11 = contact_function(p, int64(49), int64(1), int64(0), y_w11)  # (profile)
+    T_delta_L0_11 = contact_function(p, int64(49), int64(2), int64(0), y_w11)  # (profile)
+    T_delta_R0_11 = contact_function(p, int64(49), int64(3), int64(0), y_w11)  # (profile)
+    T_phi_w0_11 = contact_function(p, int64(49), int64(4), int64(0), y_w11)  # (profile)
+    T_phi_w1_11 = contact_function(p, int64(49), int64(4), int64(1), y_w11)  # (profile)
     dr_L11 = T_r_L0_11  # (profile)
     dr_R11 = T_r_R0_11  # (profile)
     sdelta_L11 = math.sin(T_delta_L0_11)  # (profile)
@@ -1523,8 +1526,8 @@ def _wheelset_dfdp_profile(x, p, out, iy, ipsi, iyd, ipsid):
     s_L11 = t41*t49  # (polach)
     t50 = (kS*kS)
     z_L11 = s_L11*t50  # (polach)
-    h0_L11 = atan_ratio(0, z_L11)  # (polach)
-    h1_L11 = atan_ratio(1, z_L11)  # (polach)
+    h0_L11 = atan_ratio(int64(0), z_L11)  # (polach)
+    h1_L11 = atan_ratio(int64(1), z_L11)  # (polach)
     t51 = (0.5)*h0_L11
     t52 = (kA*kA)
     t53 = s_L11*t52
@@ -1544,8 +1547,8 @@ def _wheelset_dfdp_profile(x, p, out, iy, ipsi, iyd, ipsid):
     t61 = t48*t60
     s_R11 = t59*t61  # (polach)
     z_R11 = s_R11*t50  # (polach)
-    h0_R11 = atan_ratio(0, z_R11)  # (polach)
-    h1_R11 = atan_ratio(1, z_R11)  # (polach)
+    h0_R11 = atan_ratio(int64(0), z_R11)  # (polach)
+    h1_R11 = atan_ratio(int64(1), z_R11)  # (polach)
     t62 = (0.5)*h0_R11
     t63 = s_R11*t52
     t64 = t63 + 1.0
@@ -1912,17 +1915,17 @@ def _wheelset_djvdp_profile(x, p, v, out, iy, ipsi, iyd, ipsid):
     v2 = v[iyd]
     v3 = v[ipsid]
     # intermediate terms
-    T_r_L0_11 = contact_function(p, 49, 0, 0, y_w11)  # (profile)
-    T_r_L1_11 = contact_function(p, 49, 0, 1, y_w11)  # (profile)
-    T_r_R0_11 = contact_function(p, 49, 1, 0, y_w11)  # (profile)
-    T_r_R1_11 = contact_function(p, 49, 1, 1, y_w11)  # (profile)
-    T_delta_L0_11 = contact_function(p, 49, 2, 0, y_w11)  # (profile)
-    T_delta_L1_11 = contact_function(p, 49, 2, 1, y_w11)  # (profile)
-    T_delta_R0_11 = contact_function(p, 49, 3, 0, y_w11)  # (profile)
-    T_delta_R1_11 = contact_function(p, 49, 3, 1, y_w11)  # (profile)
-    T_phi_w0_11 = contact_function(p, 49, 4, 0, y_w11)  # (profile)
-    T_phi_w1_11 = contact_function(p, 49, 4, 1, y_w11)  # (profile)
-    T_phi_w2_11 = contact_function(p, 49, 4, 2, y_w11)  # (profile)
+    T_r_L0_11 = contact_function(p, int64(49), int64(0), int64(0), y_w11)  # (profile)
+    T_r_L1_11 = contact_function(p, int64(49), int64(0), int64(1), y_w11)  # (profile)
+    T_r_R0_11 = contact_function(p, int64(49), int64(1), int64(0), y_w11)  # (profile)
+    T_r_R1_11 = contact_function(p, int64(49), int64(1), int64(1), y_w11)  # (profile)
+    T_delta_L0_11 = contact_function(p, int64(49), int64(2), int64(0), y_w11)  # (profile)
+    T_delta_L1_11 = contact_function(p, int64(49), int64(2), int64(1), y_w11)  # (profile)
+    T_delta_R0_11 = contact_function(p, int64(49), int64(3), int64(0), y_w11)  # (profile)
+    T_delta_R1_11 = contact_function(p, int64(49), int64(3), int64(1), y_w11)  # (profile)
+    T_phi_w0_11 = contact_function(p, int64(49), int64(4), int64(0), y_w11)  # (profile)
+    T_phi_w1_11 = contact_function(p, int64(49), int64(4), int64(1), y_w11)  # (profile)
+    T_phi_w2_11 = contact_function(p, int64(49), int64(4), int64(2), y_w11)  # (profile)
     dr_L11 = T_r_L0_11  # (profile)
     dr_R11 = T_r_R0_11  # (profile)
     sdelta_L11 = math.sin(T_delta_L0_11)  # (profile)
@@ -1992,9 +1995,9 @@ def _wheelset_djvdp_profile(x, p, v, out, iy, ipsi, iyd, ipsid):
     s_L11 = t32*t45  # (polach)
     t46 = (kS*kS)
     z_L11 = s_L11*t46  # (polach)
-    h0_L11 = atan_ratio(0, z_L11)  # (polach)
-    h1_L11 = atan_ratio(1, z_L11)  # (polach)
-    h2_L11 = atan_ratio(2, z_L11)  # (polach)
+    h0_L11 = atan_ratio(int64(0), z_L11)  # (polach)
+    h1_L11 = atan_ratio(int64(1), z_L11)  # (polach)
+    h2_L11 = atan_ratio(int64(2), z_L11)  # (polach)
     t47 = (0.5)*h0_L11
     t48 = (kA*kA)
     t49 = s_L11*t48
@@ -2015,9 +2018,9 @@ def _wheelset_djvdp_profile(x, p, v, out, iy, ipsi, iyd, ipsid):
     t58 = t44*t57
     s_R11 = t56*t58  # (polach)
     z_R11 = s_R11*t46  # (polach)
-    h0_R11 = atan_ratio(0, z_R11)  # (polach)
-    h1_R11 = atan_ratio(1, z_R11)  # (polach)
-    h2_R11 = atan_ratio(2, z_R11)  # (polach)
+    h0_R11 = atan_ratio(int64(0), z_R11)  # (polach)
+    h1_R11 = atan_ratio(int64(1), z_R11)  # (polach)
+    h2_R11 = atan_ratio(int64(2), z_R11)  # (polach)
     t59 = (0.5)*h0_R11
     t60 = s_R11*t48
     t61 = t60 + 1.0

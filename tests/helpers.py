@@ -178,6 +178,14 @@ def default_params(V: float = 50.0) -> np.ndarray:
     return np.array(p)
 
 
+def literal_signatures(dispatcher) -> list:
+    """The compiled versions of a numba function that took a literal argument (numba
+    compiles a called function once per literal value of an argument)."""
+    from numba.core import types
+    return [sig for sig in dispatcher.signatures
+            if any(isinstance(t, types.Literal) for t in sig)]
+
+
 def fd_jacobian(residual, x, p, h=1e-7) -> np.ndarray:
     """Central finite differences of ``residual`` at ``x``."""
     n = len(x)

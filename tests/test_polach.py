@@ -19,6 +19,7 @@ from helpers import (
     default_params,
     fd_jacobian,
     jacobian_mismatch,
+    literal_signatures,
     random_params,
     random_state,
 )
@@ -105,7 +106,8 @@ def test_atan_ratio_is_printed_as_a_call_and_differentiated_by_its_index():
     z = sp.Symbol("z", nonnegative=True)
     h = F.AtanRatio(sp.Integer(1), z)
     assert sp.diff(h, z) == F.AtanRatio(sp.Integer(2), z)
-    assert print_expr(h) == "atan_ratio(1, z)"
+    # an int64 value, not a literal: numba would compile the function once per literal
+    assert print_expr(h) == "atan_ratio(int64(1), z)"
     assert h.explicit() == F.atan_ratio(1, z)
 
 
@@ -233,6 +235,8 @@ def test_jacobian_finite_at_zero_slip():
     k.jacobian(x, p, J)
     k.dfdp(x, p, D)
     assert np.isfinite(J).all() and np.isfinite(D).all()
+    # the kernels called H and H' with int64 orders: one compiled version of atan_ratio
+    assert not literal_signatures(creepfn.atan_ratio)
 
 
 # --- parameters, presets, commands -----------------------------------------------------

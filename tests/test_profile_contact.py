@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import random_params, random_state
+from helpers import literal_signatures, random_params, random_state
 
 from railhunt import critical, simulate, sweep
 from railhunt.linear.search import critical_speed
@@ -87,6 +87,9 @@ def test_a_kernel_without_its_table_gives_nan_not_garbage():
     f = np.empty(k.n_states)
     k.residual(np.zeros(k.n_states), Parameters().vector(40.0), f)
     assert np.isnan(f).any()
+    # the kernel passes its table's base and the function's index and order as int64
+    # values: one compiled version of contact_function, not one per literal
+    assert not literal_signatures(contact_function)
 
 
 def _worn(tmp_path) -> str:
