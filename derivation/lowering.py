@@ -12,17 +12,23 @@ Stages, each with its input and output:
 
    a. :func:`total_derivatives` -- (intermediates, outputs, variables) -> (derivative
       intermediates ``d_<m>__<var>``, sparse entries): every partial derivative by the
-      chain rule; the Jacobian ``df/dx``, ``df/dp`` and ``d(J v)/dp``.
+      chain rule; the Jacobian ``df/dx``, ``df/dp`` and ``d(J v)/dp``. An intermediate
+      that is a function of one other, its root (Polach's ``z``, ``H(z)`` and ``c`` of
+      ``s``, the friction of the slip velocity, alpha of beta), has no derivative
+      intermediates: its derivatives are ``dm/dr`` times the root's.
    b. :func:`tangent` -- (intermediates, outputs, direction) -> (tangent intermediates
       ``d<u>_<m>``, directional derivatives): forward-mode propagation along a
       symbolic direction ``u``. Applied twice (``u``, then ``v``) it gives the
       bilinear form ``B(u, v)``, three times the trilinear form ``C(u, v, w)``, and
-      once (``v``) the product ``J v`` that ``d(J v)/dp`` differentiates.
+      once (``v``) the product ``J v`` that ``d(J v)/dp`` differentiates (there with
+      the roots of 2a: written inline, a higher form's tangents of them would grow).
 3. :func:`schedule` -- outputs -> :class:`KernelSource`. Prunes the intermediates to
    those the outputs need, runs one common subexpression elimination over them and
    the outputs with a fixed symbol prefix (piecewise intermediates are left whole, so
-   no branch is evaluated outside its condition), and prints every assignment as a
-   Python/numba statement, each shared subexpression just before its first use.
+   no branch is evaluated outside its condition), substitutes the derivatives that are
+   then copies (a parameter, a shared term or its negation), and prints every
+   assignment as a Python/numba statement, each shared subexpression just before its
+   first use.
 4. :func:`lower` -- ModelDescription -> :class:`LoweredModule`: plain strings and
    numbers (no SymPy objects) for the templates. It first splits the model
    (:func:`derivation.outline.split`): each wheelset's contact terms are lowered once,
@@ -183,8 +189,11 @@ def total_derivatives(intermediates: list[Intermediate], outputs: list[sp.Expr],
     """
     wrt_set = set(wrt)
     inter = {m.symbol: m for m in intermediates}
-    # derivative of each intermediate with respect to each variable, as symbols
-    dsym: dict[sp.Symbol, dict[sp.Symbol, sp.Symbol]] = {}
+    # derivative of each intermediate with respect to each variable: a symbol, or a
+    # multiple of its root's (below)
+    dsym: dict[sp.Symbol, dict[sp.Symbol, sp.Expr]] = {}
+    # m -> (r, g): dm/dx = g dr/dx for every x, m a function of the intermediate r alone
+    roots: dict[sp.Symbol, tuple[sp.Symbol, sp.Expr]] = {}
     derivs: list[Intermediate] = []
     for m in intermediates:
         if m.partials is not None:
@@ -195,6 +204,17 @@ def total_derivatives(intermediates: list[Intermediate], outputs: list[sp.Expr],
         reached = explicit.union(*(dsym[s].keys() for s, _ in pieces if s in dsym),
                                  (s for s, _ in pieces if s in wrt_set))
         dsym[m.symbol] = {}
+        live = [(s, ds) for s, ds in pieces if dsym.get(s) or s in wrt_set]
+        root = None if explicit or wrt_set.intersection(s for s, _ in live) \
+            else _single_root(live, roots)
+        if root is not None:
+            # a function of one intermediate r (z = kS^2 s, H(z), mu(w)): its derivatives
+            # are g dr/dx with g = dm/dr, not assignments of their own (CSE computes g
+            # once), where each variable took one
+            roots[m.symbol] = root
+            r, g = root
+            dsym[m.symbol] = {x: g * d for x, d in dsym[r].items()} if g != 0 else {}
+            continue
         for x in wrt:
             if x not in reached:
                 continue
@@ -226,13 +246,25 @@ def total_derivatives(intermediates: list[Intermediate], outputs: list[sp.Expr],
     return derivs, entries
 
 
+def _single_root(pieces, roots):
+    """``(r, dm/dr)`` if every argument ``s`` (with ``dm/ds``, ``pieces``) of an
+    intermediate ``m`` is ``r`` or a function of ``r`` alone (``roots``), else None."""
+    found, total = None, sp.S.Zero
+    for s, ds in pieces:
+        r, g = roots.get(s, (s, sp.S.One))
+        if found is not None and r != found:
+            return None
+        found, total = r, total + ds * g
+    return None if found is None else (found, total)
+
+
 def direction_symbols(name: str, n: int) -> tuple[sp.Symbol, ...]:
     """``name0 .. name{n-1}``: the components of a direction argument of a kernel."""
     return tuple(sp.Symbol(f"{name}{i}", real=True) for i in range(n))
 
 
 def tangent(intermediates: list[Intermediate], outputs: list[sp.Expr],
-            direction: dict[sp.Symbol, sp.Symbol], tag: str
+            direction: dict[sp.Symbol, sp.Symbol], tag: str, collapse: bool = False
             ) -> tuple[list[Intermediate], list[sp.Expr]]:
     """Stage 2b: the directional derivative ``d/ds`` at ``s = 0`` along ``x + s u``.
 
@@ -247,6 +279,10 @@ def tangent(intermediates: list[Intermediate], outputs: list[sp.Expr],
         outputs: the expressions to differentiate.
         direction: state symbol -> direction component symbol.
         tag: the direction's name; the tangent of ``m`` is ``d<tag>_<m>``.
+        collapse: the tangent of a function of one argument ``r`` is ``dm/dr`` times
+            ``r``'s, written where it is used instead of assigned. Fewer statements for
+            ``J v``; not for the bilinear and trilinear forms, whose next tangents
+            would differentiate those products (the 20-DOF Polach C: 386 -> 413).
 
     Returns:
         The nonzero tangent intermediates (in evaluation order) and the tangents of
@@ -259,11 +295,20 @@ def tangent(intermediates: list[Intermediate], outputs: list[sp.Expr],
                         for s in _symbol_deps(expr, tan)])
 
     new: list[Intermediate] = []
+    roots: dict[sp.Symbol, tuple[sp.Symbol, sp.Expr]] = {}
     for m in intermediates:
         if m.partials is not None:
-            total = sp.Add(*[ds * tan[s] for s, ds in m.partials if s in tan])
+            pieces = [(s, ds) for s, ds in m.partials if s in tan]
         else:
-            total = along(m.expr)
+            pieces = [(s, _diff(m.expr, s)) for s in _symbol_deps(m.expr, tan)]
+        root = _single_root(pieces, roots) if collapse else None
+        if root is not None:
+            # a function of one argument r: its tangent g tan(r) (g = dm/dr) is written
+            # where it is used, not assigned (as in total_derivatives)
+            roots[m.symbol] = root
+            tan[m.symbol] = root[1] * tan[root[0]]
+            continue
+        total = sp.Add(*[ds * tan[s] for s, ds in pieces])
         if total != 0:
             d = sp.Symbol(f"d{tag}_{m.symbol.name}", real=True)
             tan[m.symbol] = d
@@ -333,6 +378,8 @@ def schedule(model: ModelDescription, targets: list[tuple[str, sp.Expr]],
     out_exprs = reduced[len(shared):]
     order = {s: i for i, (s, _) in enumerate(replacements)}
     rep_expr = dict(replacements)
+    chosen, expr_of, rep_expr, out_exprs = _propagate_copies(
+        chosen, expr_of, rep_expr, out_exprs, {m.symbol for m in model.intermediates})
     emitted: set[sp.Symbol] = set()
 
     def pending(expr: sp.Expr) -> list[sp.Symbol]:
@@ -378,6 +425,37 @@ def schedule(model: ModelDescription, targets: list[tuple[str, sp.Expr]],
         inputs += [f"{s.name} = {array}[{refs[i]}]" for i, s in enumerate(symbols) if s in used]
     return KernelSource(tuple(inputs), tuple(inter_lines), tuple(cse_lines), out_lines,
                         int(ops), zero_fill)
+
+
+def _is_copy(expr: sp.Expr) -> bool:
+    """A number, a symbol or a negated symbol: nothing to compute."""
+    return expr.is_Atom or (expr.is_Mul and len(expr.args) == 2
+                            and expr.args[0] is sp.S.NegativeOne and expr.args[1].is_Symbol)
+
+
+def _propagate_copies(chosen, expr_of, rep_expr, out_exprs, named):
+    """The derivative intermediates that are copies (:func:`_is_copy`: after CSE most
+    derivatives of the Kalker forces and creepages are a parameter or a shared term)
+    replaced by what they copy and not assigned: every assignment is a statement numba
+    types, and a kernel's cold compile grows with its statements. The model's named
+    intermediates (``named``: Fs_Lx11, ...) keep their assignments, as a reader checks
+    them against the paper's equations."""
+    copies: dict[sp.Symbol, sp.Expr] = {}
+    for t, e in rep_expr.items():  # in CSE order: each uses earlier ones only
+        e = e.xreplace(copies)
+        rep_expr[t] = e
+        if _is_copy(e):  # a negated symbol: -V
+            copies[t] = e
+    for m in chosen:
+        e = expr_of[m.symbol].xreplace(copies) if copies else expr_of[m.symbol]
+        expr_of[m.symbol] = e
+        if m.symbol not in named and _is_copy(e):
+            copies[m.symbol] = e
+    if not copies:
+        return chosen, expr_of, rep_expr, out_exprs
+    return ([m for m in chosen if m.symbol not in copies], expr_of,
+            {s: e.xreplace(copies) for s, e in rep_expr.items() if s not in copies},
+            [e.xreplace(copies) for e in out_exprs])
 
 
 @dataclass(frozen=True)
@@ -470,7 +548,7 @@ def _forms(model: ModelDescription, inter: list[Intermediate], outputs: list[sp.
     out["dfdp"] = schedule(model, by_param(dp_entries), inter + dp_inter,
                            zero_fill=zero_matrix, **opts)
     # J v is the tangent along v; its parameter derivatives go through the tangents too
-    jv_inter, jv = tangent(inter, outputs, dict(zip(states, v)), "v")
+    jv_inter, jv = tangent(inter, outputs, dict(zip(states, v)), "v", collapse=True)
     djv_inter, djv_entries = total_derivatives(inter + jv_inter, jv, model.params)
     out["djvdp"] = schedule(model, by_param(djv_entries), inter + jv_inter + djv_inter,
                             zero_fill=zero_matrix, vectors=(("v", v),), **opts)

@@ -61,7 +61,7 @@ the first one's renamed (checked when they are generated), so one function serve
 all, and every model of this creep law: they are imported from
 generated.wheelset_linear (tread and flange) and generated.wheelset_linear_profile (profile).
 
-Operation counts (the kernel's own code and one call of its wheelset function): residual 456, jacobian 170, beta 151, creep_norms 137, B 0, C 0, dfdp 1683, djvdp 1198 (130 nonzero Jacobian entries); profile law: residual 354, jacobian 253, beta 202, creep_norms 188, B 226, C 476, dfdp 955, djvdp 1108 (130).
+Operation counts (the kernel's own code and one call of its wheelset function): residual 456, jacobian 174, beta 151, creep_norms 137, B 0, C 0, dfdp 1681, djvdp 1198 (130 nonzero Jacobian entries); profile law: residual 354, jacobian 261, beta 201, creep_norms 187, B 227, C 480, dfdp 949, djvdp 1111 (130).
 
 State x (28):
     x[0] = y_w11
@@ -199,7 +199,7 @@ CONTACTS = ("tread", "flange", "profile",)
 #: an array (an int64 at run time): with a literal index numba would compile the kernel
 #: again for each law
 LAW_INDEX = np.arange(2, dtype=np.int64)
-SOURCE_HASH = "7409efd787a70aa25f1cf938cf028ecabfe459403e35645a299c3c9abc914f1a"
+SOURCE_HASH = "2a90d7b79e9397eb272a888a8d05ca55d2ccc2a1ff81e35c20a99e4c668b51de"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",
@@ -618,8 +618,6 @@ def _jacobian(x, p, law, out):
     t30 = Cpx*t25
     t31 = t12*t21
     t32 = -(a*a)*f33*t31 - f22*t31 - t30
-    t33 = -t10
-    t34 = -t18
     t35 = (1.0/mt)
     t36 = 2.0*t35
     t37 = Kpy*t36
@@ -639,7 +637,6 @@ def _jacobian(x, p, law, out):
     t51 = Kpy*L1*t50
     t52 = t24*t50
     t53 = Kpx*t52
-    t54 = -t51
     t55 = 4.0*t24
     t56 = Ksx*(b2*b2)
     t57 = 2.0*t56
@@ -647,7 +644,6 @@ def _jacobian(x, p, law, out):
     t59 = t49*t57
     t60 = Cpy*L2*t50
     t61 = Cpx*t52
-    t62 = -t60
     t63 = Csx*(b3*b3)
     t64 = 2.0*t63
     t65 = t49*(-Cpx*t55 - (L2*L2)*t44 - t64)
@@ -663,7 +659,7 @@ def _jacobian(x, p, law, out):
     t75 = 4.0*(Lc*Lc)
     t76 = t45*t72
     t77 = t64*t71
-    # outputs (162 operations)
+    # outputs (166 operations)
     out[:, :] = 0.0
     out[0, 14] = 1.0
     out[1, 15] = 1.0
@@ -696,11 +692,11 @@ def _jacobian(x, p, law, out):
     out[16, 2] = t8
     out[16, 3] = t9
     out[16, 8] = t2
-    out[16, 9] = t33
+    out[16, 9] = -t10
     out[16, 16] = t16
     out[16, 17] = t17
     out[16, 22] = t11
-    out[16, 23] = t34
+    out[16, 23] = -t18
     out[17, 2] = t22
     out[17, 3] = t27
     out[17, 9] = t26
@@ -724,11 +720,11 @@ def _jacobian(x, p, law, out):
     out[20, 6] = t8
     out[20, 7] = t9
     out[20, 10] = t2
-    out[20, 11] = t33
+    out[20, 11] = -t10
     out[20, 20] = t16
     out[20, 21] = t17
     out[20, 24] = t11
-    out[20, 25] = t34
+    out[20, 25] = -t18
     out[21, 6] = t22
     out[21, 7] = t27
     out[21, 11] = t26
@@ -747,13 +743,13 @@ def _jacobian(x, p, law, out):
     out[22, 27] = t48
     out[23, 0] = t51
     out[23, 1] = t53
-    out[23, 2] = t54
+    out[23, 2] = -t51
     out[23, 3] = t53
     out[23, 9] = t58
     out[23, 13] = t59
     out[23, 14] = t60
     out[23, 15] = t61
-    out[23, 16] = t62
+    out[23, 16] = -t60
     out[23, 17] = t61
     out[23, 23] = t65
     out[23, 27] = t66
@@ -769,13 +765,13 @@ def _jacobian(x, p, law, out):
     out[24, 27] = t48
     out[25, 4] = t51
     out[25, 5] = t53
-    out[25, 6] = t54
+    out[25, 6] = -t51
     out[25, 7] = t53
     out[25, 11] = t58
     out[25, 13] = t59
     out[25, 18] = t60
     out[25, 19] = t61
-    out[25, 20] = t62
+    out[25, 20] = -t60
     out[25, 21] = t61
     out[25, 25] = t65
     out[25, 27] = t66
@@ -1375,7 +1371,6 @@ def _dfdp(x, p, law, out):
     t283 = 2.0*psi_c_dot
     t284 = Lc*t283 + 2.0*y_c_dot
     t285 = t266*(mt*t267 - mt*t29)
-    t286 = -g
     t287 = Itz**(-2.0)
     t288 = 4.0*t93
     t289 = (L1*L1)
@@ -1416,10 +1411,8 @@ def _dfdp(x, p, law, out):
     t324 = 4.0*(Lc*Lc)
     t325 = psi_c_dot*t324
     t326 = psi_c*t324
-    t327 = -t322
-    t328 = t275*t327
-    t329 = -t323
-    t330 = t272*t329
+    t328 = -t275*t322
+    t330 = -t272*t323
     t331 = 2.0*psi_c_dot - psi_t1_dot - psi_t2_dot
     t332 = 2.0*psi_c - psi_t1 - psi_t2
     t333 = (1.0/Icz)
@@ -1565,7 +1558,7 @@ def _dfdp(x, p, law, out):
     out[22, 32] = t266*(t284 - t31)
     out[22, 46] = t285
     out[22, 47] = t26
-    out[22, 48] = t286
+    out[22, 48] = -g
     out[22, 49] = t81
     out[23, 7] = -t287*(Cpx*t299 + Cpx*t300 + Kpx*t301 + Kpx*t302 - L1*t155 + L1*t5 - L2*t153 + L2*t3 + psi_t1*t293 + psi_t1_dot*t298 + t305)
     out[23, 14] = t306*(-psi_t1*t308 + t129 + t131 + t178 + t179 - t307*t99)
@@ -1587,7 +1580,7 @@ def _dfdp(x, p, law, out):
     out[24, 32] = t266*(-t201 + t284)
     out[24, 46] = t285
     out[24, 47] = t26
-    out[24, 48] = t286
+    out[24, 48] = -g
     out[24, 49] = t81
     out[25, 7] = -t287*(Cpx*t317 + Cpx*t318 + Kpx*t319 + Kpx*t320 + L1*t191 - L1*t239 + L2*t189 - L2*t237 + psi_t2*t293 + psi_t2_dot*t298 + t305)
     out[25, 14] = t306*(-psi_t2*t308 - t221*t307 + t226 + t227 + t259 + t260)
@@ -1606,16 +1599,16 @@ def _dfdp(x, p, law, out):
     out[26, 32] = t321*(t201 + t31 - 4.0*y_c_dot)
     out[26, 46] = t321*(mc*t267 - mc*t29)
     out[26, 47] = t26
-    out[26, 48] = t286
+    out[26, 48] = -g
     out[26, 49] = t81
     out[27, 10] = -(-Csy*t325 - Ksy*t326 - Lc*t328 - Lc*t330 - t292*t332 - t297*t331)/(Icz*Icz)
     out[27, 15] = -t309*t334
     out[27, 16] = -t311*t335
     out[27, 19] = t333*(-Csy*psi_c_dot*t336 - Ksy*psi_c*t336 - t328 - t330)
     out[27, 28] = -t291*t334
-    out[27, 29] = t333*(-t326 - t329*t337)
+    out[27, 29] = t333*(t323*t337 - t326)
     out[27, 31] = -t296*t335
-    out[27, 32] = t333*(-t325 - t327*t337)
+    out[27, 32] = t333*(t322*t337 - t325)
     # the contact part of each wheelset
     for k in range(WHEELSETS.shape[0]):
         _wheelset_dfdp(x, p, law, out, WHEELSETS[k, 0], WHEELSETS[k, 1], WHEELSETS[k, 2], WHEELSETS[k, 3])
@@ -2313,20 +2306,14 @@ def jacobian_profile(x, p, out):
     # common subexpressions
     t0 = 2.0/mw
     t1 = Kpy*t0
-    t2 = -t1
     t3 = L1*t1
     t4 = Cpy*t0
-    t5 = -t4
     t6 = L2*t4
     t7 = (b1*b1)
     t8 = 2.0*t7
     t9 = t8/Iwz
     t10 = Kpx*t9
-    t11 = -t10
     t12 = Cpx*t9
-    t13 = -t12
-    t14 = -t3
-    t15 = -t6
     t16 = (1.0/mt)
     t17 = 2.0*t16
     t18 = Kpy*t17
@@ -2346,7 +2333,6 @@ def jacobian_profile(x, p, out):
     t32 = Kpy*L1*t31
     t33 = t30*t8
     t34 = Kpx*t33
-    t35 = -t32
     t36 = 4.0*t7
     t37 = Ksx*(b2*b2)
     t38 = 2.0*t37
@@ -2354,7 +2340,6 @@ def jacobian_profile(x, p, out):
     t40 = t30*t38
     t41 = Cpy*L2*t31
     t42 = Cpx*t33
-    t43 = -t41
     t44 = Csx*(b3*b3)
     t45 = 2.0*t44
     t46 = t30*(-Cpx*t36 - (L2*L2)*t25 - t45)
@@ -2370,7 +2355,7 @@ def jacobian_profile(x, p, out):
     t56 = 4.0*(Lc*Lc)
     t57 = t26*t53
     t58 = t45*t52
-    # outputs (94 operations)
+    # outputs (110 operations)
     out[:, :] = 0.0
     out[0, 14] = 1.0
     out[1, 15] = 1.0
@@ -2386,45 +2371,45 @@ def jacobian_profile(x, p, out):
     out[11, 25] = 1.0
     out[12, 26] = 1.0
     out[13, 27] = 1.0
-    out[14, 0] = t2
+    out[14, 0] = -t1
     out[14, 8] = t1
     out[14, 9] = t3
-    out[14, 14] = t5
+    out[14, 14] = -t4
     out[14, 22] = t4
     out[14, 23] = t6
-    out[15, 1] = t11
+    out[15, 1] = -t10
     out[15, 9] = t10
-    out[15, 15] = t13
+    out[15, 15] = -t12
     out[15, 23] = t12
-    out[16, 2] = t2
+    out[16, 2] = -t1
     out[16, 8] = t1
-    out[16, 9] = t14
-    out[16, 16] = t5
+    out[16, 9] = -t3
+    out[16, 16] = -t4
     out[16, 22] = t4
-    out[16, 23] = t15
-    out[17, 3] = t11
+    out[16, 23] = -t6
+    out[17, 3] = -t10
     out[17, 9] = t10
-    out[17, 17] = t13
+    out[17, 17] = -t12
     out[17, 23] = t12
-    out[18, 4] = t2
+    out[18, 4] = -t1
     out[18, 10] = t1
     out[18, 11] = t3
-    out[18, 18] = t5
+    out[18, 18] = -t4
     out[18, 24] = t4
     out[18, 25] = t6
-    out[19, 5] = t11
+    out[19, 5] = -t10
     out[19, 11] = t10
-    out[19, 19] = t13
+    out[19, 19] = -t12
     out[19, 25] = t12
-    out[20, 6] = t2
+    out[20, 6] = -t1
     out[20, 10] = t1
-    out[20, 11] = t14
-    out[20, 20] = t5
+    out[20, 11] = -t3
+    out[20, 20] = -t4
     out[20, 24] = t4
-    out[20, 25] = t15
-    out[21, 7] = t11
+    out[20, 25] = -t6
+    out[21, 7] = -t10
     out[21, 11] = t10
-    out[21, 21] = t13
+    out[21, 21] = -t12
     out[21, 25] = t12
     out[22, 0] = t18
     out[22, 2] = t18
@@ -2438,13 +2423,13 @@ def jacobian_profile(x, p, out):
     out[22, 27] = t29
     out[23, 0] = t32
     out[23, 1] = t34
-    out[23, 2] = t35
+    out[23, 2] = -t32
     out[23, 3] = t34
     out[23, 9] = t39
     out[23, 13] = t40
     out[23, 14] = t41
     out[23, 15] = t42
-    out[23, 16] = t43
+    out[23, 16] = -t41
     out[23, 17] = t42
     out[23, 23] = t46
     out[23, 27] = t47
@@ -2460,13 +2445,13 @@ def jacobian_profile(x, p, out):
     out[24, 27] = t29
     out[25, 4] = t32
     out[25, 5] = t34
-    out[25, 6] = t35
+    out[25, 6] = -t32
     out[25, 7] = t34
     out[25, 11] = t39
     out[25, 13] = t40
     out[25, 18] = t41
     out[25, 19] = t42
-    out[25, 20] = t43
+    out[25, 20] = -t41
     out[25, 21] = t42
     out[25, 25] = t46
     out[25, 27] = t47
@@ -2534,13 +2519,12 @@ def beta_profile(x, p, out):
     phidot_w11 = phip_w11*y_w11_dot  # (profile)
     t0 = a*f33
     t1 = kappa*t0
-    t2 = -t1
     t3 = (1.0/r0)
     t4 = f33*t3
     t5 = (1.0/V)
     t6 = t0*t5
     t7 = psi_w11_dot*t6
-    Fs_Lx11 = dr_L11*t4 + t2 + t7  # (15a)
+    Fs_Lx11 = dr_L11*t4 - t1 + t7  # (15a)
     t8 = f11*t5
     t9 = phidot_w11*t8
     t10 = -f12*kappa
@@ -2566,7 +2550,7 @@ def beta_profile(x, p, out):
     phip_w12 = T_phi_w1_12  # (profile)
     phidot_w12 = phip_w12*y_w12_dot  # (profile)
     t15 = psi_w12_dot*t6
-    Fs_Lx12 = dr_L12*t4 + t15 + t2  # (15a)
+    Fs_Lx12 = dr_L12*t4 - t1 + t15  # (15a)
     t16 = phidot_w12*t8
     t17 = -f11*psi_w12 + psi_w12_dot*t11 + r0*t16 + t10 + t8*y_w12_dot
     Fs_Ly12 = -dr_L12*t16 + f12*sdelta_L12*t3 - t17  # (15b)
@@ -2587,7 +2571,7 @@ def beta_profile(x, p, out):
     phip_w21 = T_phi_w1_21  # (profile)
     phidot_w21 = phip_w21*y_w21_dot  # (profile)
     t18 = psi_w21_dot*t6
-    Fs_Lx21 = dr_L21*t4 + t18 + t2  # (15a)
+    Fs_Lx21 = dr_L21*t4 - t1 + t18  # (15a)
     t19 = phidot_w21*t8
     t20 = -f11*psi_w21 + psi_w21_dot*t11 + r0*t19 + t10 + t8*y_w21_dot
     Fs_Ly21 = -dr_L21*t19 + f12*sdelta_L21*t3 - t20  # (15b)
@@ -2608,7 +2592,7 @@ def beta_profile(x, p, out):
     phip_w22 = T_phi_w1_22  # (profile)
     phidot_w22 = phip_w22*y_w22_dot  # (profile)
     t21 = psi_w22_dot*t6
-    Fs_Lx22 = dr_L22*t4 + t2 + t21  # (15a)
+    Fs_Lx22 = dr_L22*t4 - t1 + t21  # (15a)
     t22 = phidot_w22*t8
     t23 = -f11*psi_w22 + psi_w22_dot*t11 + r0*t22 + t10 + t8*y_w22_dot
     Fs_Ly22 = -dr_L22*t22 + f12*sdelta_L22*t3 - t23  # (15b)
@@ -2617,7 +2601,7 @@ def beta_profile(x, p, out):
     Fn_L22 = math.sqrt((Fs_Lx22*Fs_Lx22) + (Fs_Ly22*Fs_Ly22))  # (19)
     Fn_R22 = math.sqrt((Fs_Rx22*Fs_Rx22) + (Fs_Ry22*Fs_Ry22))  # (19)
     beta_22 = Fn_L22*t14 + Fn_R22*t14  # (18)
-    # outputs (202 operations)
+    # outputs (201 operations)
     out[0] = beta_11
     out[1] = beta_12
     out[2] = beta_21
@@ -2665,13 +2649,12 @@ def creep_norms_profile(x, p, out):
     phidot_w11 = phip_w11*y_w11_dot  # (profile)
     t0 = a*f33
     t1 = kappa*t0
-    t2 = -t1
     t3 = (1.0/r0)
     t4 = f33*t3
     t5 = (1.0/V)
     t6 = t0*t5
     t7 = psi_w11_dot*t6
-    Fs_Lx11 = dr_L11*t4 + t2 + t7  # (15a)
+    Fs_Lx11 = dr_L11*t4 - t1 + t7  # (15a)
     t8 = f11*t5
     t9 = phidot_w11*t8
     t10 = -f12*kappa
@@ -2695,7 +2678,7 @@ def creep_norms_profile(x, p, out):
     phip_w12 = T_phi_w1_12  # (profile)
     phidot_w12 = phip_w12*y_w12_dot  # (profile)
     t14 = psi_w12_dot*t6
-    Fs_Lx12 = dr_L12*t4 + t14 + t2  # (15a)
+    Fs_Lx12 = dr_L12*t4 - t1 + t14  # (15a)
     t15 = phidot_w12*t8
     t16 = -f11*psi_w12 + psi_w12_dot*t11 + r0*t15 + t10 + t8*y_w12_dot
     Fs_Ly12 = -dr_L12*t15 + f12*sdelta_L12*t3 - t16  # (15b)
@@ -2715,7 +2698,7 @@ def creep_norms_profile(x, p, out):
     phip_w21 = T_phi_w1_21  # (profile)
     phidot_w21 = phip_w21*y_w21_dot  # (profile)
     t17 = psi_w21_dot*t6
-    Fs_Lx21 = dr_L21*t4 + t17 + t2  # (15a)
+    Fs_Lx21 = dr_L21*t4 - t1 + t17  # (15a)
     t18 = phidot_w21*t8
     t19 = -f11*psi_w21 + psi_w21_dot*t11 + r0*t18 + t10 + t8*y_w21_dot
     Fs_Ly21 = -dr_L21*t18 + f12*sdelta_L21*t3 - t19  # (15b)
@@ -2735,7 +2718,7 @@ def creep_norms_profile(x, p, out):
     phip_w22 = T_phi_w1_22  # (profile)
     phidot_w22 = phip_w22*y_w22_dot  # (profile)
     t20 = psi_w22_dot*t6
-    Fs_Lx22 = dr_L22*t4 + t2 + t20  # (15a)
+    Fs_Lx22 = dr_L22*t4 - t1 + t20  # (15a)
     t21 = phidot_w22*t8
     t22 = -f11*psi_w22 + psi_w22_dot*t11 + r0*t21 + t10 + t8*y_w22_dot
     Fs_Ly22 = -dr_L22*t21 + f12*sdelta_L22*t3 - t22  # (15b)
@@ -2743,7 +2726,7 @@ def creep_norms_profile(x, p, out):
     Fs_Ry22 = -dr_R22*t21 - sdelta_R22*t13 - t22  # (16b)
     Fn_L22 = math.sqrt((Fs_Lx22*Fs_Lx22) + (Fs_Ly22*Fs_Ly22))  # (19)
     Fn_R22 = math.sqrt((Fs_Rx22*Fs_Rx22) + (Fs_Ry22*Fs_Ry22))  # (19)
-    # outputs (188 operations)
+    # outputs (187 operations)
     out[0] = Fn_L11
     out[1] = Fn_R11
     out[2] = Fn_L12
@@ -2870,7 +2853,6 @@ def dfdp_profile(x, p, out):
     t33 = W*t21
     t34 = -kappa*t15*t33/(g*g)
     t35 = t17*t33
-    t36 = -t33
     t37 = 2.0*V*kappa
     t38 = t16*t33*t37
     t39 = Iwz**(-2.0)
@@ -2954,7 +2936,6 @@ def dfdp_profile(x, p, out):
     t117 = 2.0*psi_c_dot
     t118 = Lc*t117 + 2.0*y_c_dot
     t119 = t100*(mt*t101 - mt*t18)
-    t120 = -g
     t121 = Itz**(-2.0)
     t122 = 4.0*t40
     t123 = (L1*L1)
@@ -2987,10 +2968,8 @@ def dfdp_profile(x, p, out):
     t150 = 4.0*(Lc*Lc)
     t151 = psi_c_dot*t150
     t152 = psi_c*t150
-    t153 = -t148
-    t154 = t109*t153
-    t155 = -t149
-    t156 = t106*t155
+    t154 = -t109*t148
+    t156 = -t106*t149
     t157 = 2.0*psi_c_dot - psi_t1_dot - psi_t2_dot
     t158 = 2.0*psi_c - psi_t1 - psi_t2
     t159 = (1.0/Icz)
@@ -2998,7 +2977,7 @@ def dfdp_profile(x, p, out):
     t161 = t157*t159
     t162 = 8.0*Lc
     t163 = 2.0*Lc
-    # outputs (647 operations)
+    # outputs (650 operations)
     out[:, :] = 0.0
     out[14, 0] = 2.0*Cpy*t0*y_w11_dot + 2.0*Kpy*t0*y_w11 - t13 - t20 - t3 - t6
     out[14, 17] = t23
@@ -3008,7 +2987,7 @@ def dfdp_profile(x, p, out):
     out[14, 40] = t32
     out[14, 46] = t34
     out[14, 47] = t35
-    out[14, 48] = t36
+    out[14, 48] = -t33
     out[14, 49] = t38
     out[15, 5] = 2.0*Cpx*psi_w11_dot*t39*t40 + 2.0*Kpx*psi_w11*t39*t40 - t45
     out[15, 14] = -t46*t49 - t46*t51 + t53
@@ -3022,7 +3001,7 @@ def dfdp_profile(x, p, out):
     out[16, 40] = t32
     out[16, 46] = t34
     out[16, 47] = t35
-    out[16, 48] = t36
+    out[16, 48] = -t33
     out[16, 49] = t38
     out[17, 5] = 2.0*Cpx*psi_w12_dot*t39*t40 + 2.0*Kpx*psi_w12*t39*t40 - t45
     out[17, 14] = -t46*t64 - t46*t65 + t53
@@ -3036,7 +3015,7 @@ def dfdp_profile(x, p, out):
     out[18, 40] = t32
     out[18, 46] = t34
     out[18, 47] = t35
-    out[18, 48] = t36
+    out[18, 48] = -t33
     out[18, 49] = t38
     out[19, 5] = 2.0*Cpx*psi_w21_dot*t39*t40 + 2.0*Kpx*psi_w21*t39*t40 - t84
     out[19, 14] = -t46*t85 - t46*t86 + t87
@@ -3050,7 +3029,7 @@ def dfdp_profile(x, p, out):
     out[20, 40] = t32
     out[20, 46] = t34
     out[20, 47] = t35
-    out[20, 48] = t36
+    out[20, 48] = -t33
     out[20, 49] = t38
     out[21, 5] = 2.0*Cpx*psi_w22_dot*t39*t40 + 2.0*Kpx*psi_w22*t39*t40 - t84
     out[21, 14] = -t46*t96 - t46*t97 + t87
@@ -3064,7 +3043,7 @@ def dfdp_profile(x, p, out):
     out[22, 32] = t100*(-t1 + t118)
     out[22, 46] = t119
     out[22, 47] = t15
-    out[22, 48] = t120
+    out[22, 48] = -g
     out[22, 49] = t37
     out[23, 7] = -t121*(Cpx*t58 + Cpx*t67 + Cpy*L2*t29 + Kpx*t56 + Kpx*t66 + Kpy*L1*t26 - L1*t62 - L2*t60 + psi_t1*t127 + psi_t1_dot*t132 + t135)
     out[23, 14] = t136*(-psi_t1*t138 - t137*t41 + t49 + t51 + t64 + t65)
@@ -3086,7 +3065,7 @@ def dfdp_profile(x, p, out):
     out[24, 32] = t100*(t118 - t68)
     out[24, 46] = t119
     out[24, 47] = t15
-    out[24, 48] = t120
+    out[24, 48] = -g
     out[24, 49] = t37
     out[25, 7] = -t121*(Cpx*t91 + Cpx*t99 + Cpy*L2*t81 + Kpx*t89 + Kpx*t98 + Kpy*L1*t79 - L1*t95 - L2*t93 + psi_t2*t127 + psi_t2_dot*t132 + t135)
     out[25, 14] = t136*(-psi_t2*t138 - t137*t83 + t85 + t86 + t96 + t97)
@@ -3105,16 +3084,16 @@ def dfdp_profile(x, p, out):
     out[26, 32] = t147*(t1 + t68 - 4.0*y_c_dot)
     out[26, 46] = t147*(mc*t101 - mc*t18)
     out[26, 47] = t15
-    out[26, 48] = t120
+    out[26, 48] = -g
     out[26, 49] = t37
     out[27, 10] = -(-Csy*t151 - Ksy*t152 - Lc*t154 - Lc*t156 - t126*t158 - t131*t157)/(Icz*Icz)
     out[27, 15] = -t139*t160
     out[27, 16] = -t141*t161
     out[27, 19] = t159*(-Csy*psi_c_dot*t162 - Ksy*psi_c*t162 - t154 - t156)
     out[27, 28] = -t125*t160
-    out[27, 29] = t159*(-t152 - t155*t163)
+    out[27, 29] = t159*(t149*t163 - t152)
     out[27, 31] = -t130*t161
-    out[27, 32] = t159*(-t151 - t153*t163)
+    out[27, 32] = t159*(t148*t163 - t151)
     # the contact part of each wheelset
     for k in range(WHEELSETS.shape[0]):
         _wheelset_dfdp_profile(x, p, out, WHEELSETS[k, 0], WHEELSETS[k, 1], WHEELSETS[k, 2], WHEELSETS[k, 3])

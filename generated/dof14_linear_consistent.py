@@ -61,7 +61,7 @@ the first one's renamed (checked when they are generated), so one function serve
 all, and every model of this creep law: they are imported from
 generated.wheelset_linear (tread and flange) and generated.wheelset_linear_consistent_profile (profile).
 
-Operation counts (the kernel's own code and one call of its wheelset function): residual 800, jacobian 218, beta 151, creep_norms 137, B 0, C 0, dfdp 2126, djvdp 1483 (138 nonzero Jacobian entries); profile law: residual 611, jacobian 307, beta 202, creep_norms 188, B 255, C 529, dfdp 1414, djvdp 1409 (138).
+Operation counts (the kernel's own code and one call of its wheelset function): residual 800, jacobian 222, beta 151, creep_norms 137, B 0, C 0, dfdp 2124, djvdp 1483 (138 nonzero Jacobian entries); profile law: residual 611, jacobian 316, beta 201, creep_norms 187, B 256, C 533, dfdp 1408, djvdp 1415 (138).
 
 State x (28):
     x[0] = y_w11
@@ -199,7 +199,7 @@ CONTACTS = ("tread", "flange", "profile",)
 #: an array (an int64 at run time): with a literal index numba would compile the kernel
 #: again for each law
 LAW_INDEX = np.arange(2, dtype=np.int64)
-SOURCE_HASH = "7409efd787a70aa25f1cf938cf028ecabfe459403e35645a299c3c9abc914f1a"
+SOURCE_HASH = "2a90d7b79e9397eb272a888a8d05ca55d2ccc2a1ff81e35c20a99e4c668b51de"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",
@@ -658,11 +658,8 @@ def _jacobian(x, p, law, out):
     t42 = (L2*L2)
     t43 = t26*t41 + t32*t42
     t44 = 4.0*Cpy*L1*L2*t25 - f22*t40 - f33*t40*t7 - t32*t39 - t43
-    t45 = -t35
     t46 = -L1*t34 + t43
-    t47 = -t13
-    t48 = -t21
-    t49 = -t20 - t22 - t48
+    t49 = -t20 + t21 - t22
     t50 = -t33 + t34 + t37
     t51 = (1.0/mt)
     t52 = 2.0*t51
@@ -687,7 +684,6 @@ def _jacobian(x, p, law, out):
     t71 = 2.0*t70
     t72 = Kpy*L1*t71
     t73 = t29*t71
-    t74 = -t72
     t75 = 4.0*t6
     t76 = Ksx*(b2*b2)
     t77 = 2.0*t76
@@ -695,7 +691,6 @@ def _jacobian(x, p, law, out):
     t79 = t70*t77
     t80 = L2*t60*t70
     t81 = t70*(-L2*t61 + 2.0*t41 + t42*t60)
-    t82 = -t80
     t83 = Csx*(b3*b3)
     t84 = 2.0*t83
     t85 = t70*(-Cpx*t75 - t42*t65 - t84)
@@ -711,7 +706,7 @@ def _jacobian(x, p, law, out):
     t95 = 4.0*(Lc*Lc)
     t96 = t66*t92
     t97 = t84*t91
-    # outputs (210 operations)
+    # outputs (214 operations)
     out[:, :] = 0.0
     out[0, 14] = 1.0
     out[1, 15] = 1.0
@@ -740,16 +735,16 @@ def _jacobian(x, p, law, out):
     out[15, 9] = t30
     out[15, 14] = t38
     out[15, 15] = t44
-    out[15, 22] = t45
+    out[15, 22] = -t35
     out[15, 23] = t46
     out[16, 2] = t11
     out[16, 3] = t12
     out[16, 8] = t2
-    out[16, 9] = t47
+    out[16, 9] = -t13
     out[16, 16] = t19
     out[16, 17] = t49
     out[16, 22] = t14
-    out[16, 23] = t48
+    out[16, 23] = -t21
     out[17, 2] = t27
     out[17, 3] = t31
     out[17, 9] = t30
@@ -770,16 +765,16 @@ def _jacobian(x, p, law, out):
     out[19, 11] = t30
     out[19, 18] = t38
     out[19, 19] = t44
-    out[19, 24] = t45
+    out[19, 24] = -t35
     out[19, 25] = t46
     out[20, 6] = t11
     out[20, 7] = t12
     out[20, 10] = t2
-    out[20, 11] = t47
+    out[20, 11] = -t13
     out[20, 20] = t19
     out[20, 21] = t49
     out[20, 24] = t14
-    out[20, 25] = t48
+    out[20, 25] = -t21
     out[21, 6] = t27
     out[21, 7] = t31
     out[21, 11] = t30
@@ -801,13 +796,13 @@ def _jacobian(x, p, law, out):
     out[22, 27] = t69
     out[23, 0] = t72
     out[23, 1] = t73
-    out[23, 2] = t74
+    out[23, 2] = -t72
     out[23, 3] = t73
     out[23, 9] = t78
     out[23, 13] = t79
     out[23, 14] = t80
     out[23, 15] = t81
-    out[23, 16] = t82
+    out[23, 16] = -t80
     out[23, 17] = t81
     out[23, 23] = t85
     out[23, 27] = t86
@@ -825,13 +820,13 @@ def _jacobian(x, p, law, out):
     out[24, 27] = -t69
     out[25, 4] = t72
     out[25, 5] = t73
-    out[25, 6] = t74
+    out[25, 6] = -t72
     out[25, 7] = t73
     out[25, 11] = t78
     out[25, 13] = t79
     out[25, 18] = t80
     out[25, 19] = t81
-    out[25, 20] = t82
+    out[25, 20] = -t80
     out[25, 21] = t81
     out[25, 25] = t85
     out[25, 27] = t86
@@ -1337,7 +1332,6 @@ def _dfdp(x, p, law, out):
     t187 = t133*t186
     t188 = L2*t109
     t189 = t183*t188
-    t190 = -t179
     t191 = L1*t186
     t192 = -4.0*Cpy*L2*psi_t1_dot*t109 + Cpy*t191
     t193 = t185*t30
@@ -1480,7 +1474,6 @@ def _dfdp(x, p, law, out):
     t330 = psi_t2_dot*t185
     t331 = t133*t330
     t332 = t188*t328
-    t333 = -t326
     t334 = L1*t330
     t335 = -4.0*Cpy*L2*psi_t2_dot*t109 + Cpy*t334
     t336 = psi_t2*t193
@@ -1572,7 +1565,6 @@ def _dfdp(x, p, law, out):
     t422 = Lc*t406
     t423 = Lc*t403
     t424 = t396*(mt*t397 - mt*t43)
-    t425 = -g
     t426 = Itz**(-2.0)
     t427 = (b3*b3)
     t428 = 2.0*t427
@@ -1661,7 +1653,7 @@ def _dfdp(x, p, law, out):
     out[15, 13] = W*a*kappa*phise*psi_w11*t109*t40*t41 + W*a*psi_w11*t109 + 2.0*f12*r0*t109*t18*t25*y_w11_dot - psi_w11*t168 - t137*t167 - t139*t164
     out[15, 14] = -t109*t170 - t109*t172 + t178
     out[15, 17] = -t179 + t180 - t184 - t187 + t189
-    out[15, 18] = -t180 + t184 - t189 - t190 - t192
+    out[15, 18] = t179 - t180 + t184 - t189 - t192
     out[15, 22] = t194 - t195*t30
     out[15, 25] = -psi_w11_dot*t193 + t196
     out[15, 26] = 4.0*L1*L2*psi_w11_dot*t109 + 2.0*L1*t109*y_w11_dot - L2*t109*t3 - t125*t199 - t127*t199 + t197 - t198 - t200
@@ -1698,7 +1690,7 @@ def _dfdp(x, p, law, out):
     out[17, 12] = -psi_w12_dot*t162 - t114*t246 + t143*t250 + t161 - t163*t238 - t249*t61 + t250 + t252*y_w12_dot
     out[17, 13] = W*a*kappa*phise*psi_w12*t109*t40*t41 + W*a*psi_w12*t109 + 2.0*f12*r0*t109*t18*t25*y_w12_dot - psi_w12*t168 - t167*t246 - t240*t251
     out[17, 14] = -t109*t253 - t109*t254 + t178
-    out[17, 17] = -t187 - t190 - t255 - t257 + t258
+    out[17, 17] = t179 - t187 - t255 - t257 + t258
     out[17, 18] = -t179 - t192 + t255 + t257 - t258
     out[17, 22] = t194 - t259*t30
     out[17, 25] = -psi_w12_dot*t193 + t196
@@ -1737,7 +1729,7 @@ def _dfdp(x, p, law, out):
     out[19, 13] = W*a*kappa*phise*psi_w21*t109*t40*t41 + W*a*psi_w21*t109 + 2.0*f12*r0*t109*t18*t25*y_w21_dot - psi_w21*t168 - t167*t314 - t251*t307
     out[19, 14] = -t109*t321 - t109*t322 + t325
     out[19, 17] = -t326 + t327 - t329 - t331 + t332
-    out[19, 18] = -t327 + t329 - t332 - t333 - t335
+    out[19, 18] = t326 - t327 + t329 - t332 - t335
     out[19, 22] = -t30*t337 + t336
     out[19, 25] = -psi_w21_dot*t193 + t338
     out[19, 26] = 4.0*L1*L2*psi_w21_dot*t109 + 2.0*L1*t109*y_w21_dot - L2*t109*t270 - psi_w21_dot*t261 - t125*t341 + t339 - t340 - t342
@@ -1774,7 +1766,7 @@ def _dfdp(x, p, law, out):
     out[21, 12] = -psi_w22_dot*t162 - t114*t379 + t143*t383 + t161 - t163*t371 + t252*y_w22_dot - t382*t61 + t383
     out[21, 13] = W*a*kappa*phise*psi_w22*t109*t40*t41 + W*a*psi_w22*t109 + 2.0*f12*r0*t109*t18*t25*y_w22_dot - psi_w22*t168 - t167*t379 - t251*t373
     out[21, 14] = -t109*t384 - t109*t385 + t325
-    out[21, 17] = -t331 - t333 - t386 - t388 + t389
+    out[21, 17] = t326 - t331 - t386 - t388 + t389
     out[21, 18] = -t326 - t335 + t386 + t388 - t389
     out[21, 22] = -t30*t390 + t336
     out[21, 25] = -psi_w22_dot*t193 + t338
@@ -1797,7 +1789,7 @@ def _dfdp(x, p, law, out):
     out[22, 32] = t396*(t414 + t423 - t45)
     out[22, 46] = t424
     out[22, 47] = t40
-    out[22, 48] = t425
+    out[22, 48] = -g
     out[22, 49] = t105
     out[23, 7] = -t426*(2.0*Cpx*psi_w11_dot*t30 + 2.0*Cpx*psi_w12_dot*t30 - Cpx*t435 + 2.0*Cpy*L2*y_w11_dot + 2.0*Cpy*psi_w11_dot*t127 + 2.0*Cpy*psi_w12_dot*t127 - Cpy*t436 + 2.0*Kpx*psi_w11*t30 + 2.0*Kpx*psi_w12*t30 - Kpx*t437 + 2.0*Kpy*L1*y_w11 - Kpy*t438 - L1*t218 - L1*t220 - L2*t9 - t241 - t430 - t434 - t439)
     out[23, 14] = t440*(-psi_t1*t442 - t144*t441 + t170 + t172 + t253 + t254)
@@ -1821,7 +1813,7 @@ def _dfdp(x, p, law, out):
     out[24, 32] = t396*(-t285 - t423 + 2.0*y_c_dot)
     out[24, 46] = t424
     out[24, 47] = t40
-    out[24, 48] = t425
+    out[24, 48] = -g
     out[24, 49] = t105
     out[25, 7] = -t426*(2.0*Cpx*psi_w21_dot*t30 + 2.0*Cpx*psi_w22_dot*t30 - Cpx*t468 + 2.0*Cpy*L2*y_w21_dot + 2.0*Cpy*psi_w21_dot*t127 + 2.0*Cpy*psi_w22_dot*t127 - Cpy*t469 + 2.0*Kpx*psi_w21*t30 + 2.0*Kpx*psi_w22*t30 - Kpx*t470 + 2.0*Kpy*L1*y_w21 - Kpy*t471 - L1*t351 - L1*t353 - L2*t275 - t374 - t439 - t465 - t467)
     out[25, 14] = t440*(-psi_t2*t442 - t316*t441 + t321 + t322 + t384 + t385)
@@ -1840,7 +1832,7 @@ def _dfdp(x, p, law, out):
     out[26, 32] = t474*(t285 + t45 - t475)
     out[26, 46] = t474*(mc*t397 - mc*t43)
     out[26, 47] = t40
-    out[26, 48] = t425
+    out[26, 48] = -g
     out[26, 49] = t105
     out[27, 10] = -(-Csx*t478 + 2.0*Csy*Lc*y_t1_dot - Csy*t480 - Ksx*t481 + 2.0*Ksy*Lc*y_t1 - Ksy*t482 - Lc*t457 - Lc*t458 + t430 + t434 + t465 + t467)/(Icz*Icz)
     out[27, 15] = t483*(-t444*t484 + t446 + t472)
@@ -2084,7 +2076,6 @@ def _djvdp(x, p, law, v, out):
     t158 = -4.0*Cpx*b1*t96*v23 - 4.0*Kpx*b1*t96*v9
     t159 = -4.0*Cpy*L2*t96
     t160 = L1*t118*t96 + t159
-    t161 = -t160
     t162 = t30*t96
     t163 = Cpy*t162
     t164 = t163*v23
@@ -2099,7 +2090,6 @@ def _djvdp(x, p, law, v, out):
     t173 = t130*t6
     t174 = -2.0*t6*t96*v23
     t175 = -t162 + t168
-    t176 = -t175
     t177 = t122*t96
     t178 = -L2*t168 + t177
     t179 = t178*v23
@@ -2122,9 +2112,7 @@ def _djvdp(x, p, law, v, out):
     t196 = t68*v17
     t197 = t47*v2
     t198 = t47*v16
-    t199 = -t80
     t200 = t110 - t111 - t114
-    t201 = -t112
     t202 = t130*v2
     t203 = t100*t202
     t204 = t138*t154
@@ -2286,11 +2274,11 @@ def _djvdp(x, p, law, v, out):
     out[15, 12] = -t131*t142 - t140*v15 + t143*v14 + t147*v1
     out[15, 13] = -t139*t148 + t150*v14 + t153*v1
     out[15, 14] = -t138*t155 - t157*v1 - t158
-    out[15, 17] = t161*v15 - t164 - t167
+    out[15, 17] = -t160*v15 - t164 - t167
     out[15, 18] = t160*v15 + t167 + t170
     out[15, 22] = -t171*t6 - t172
     out[15, 25] = -t173*v15 - t174
-    out[15, 26] = t175*v14 + t176*v22 + t179 + t180*v15
+    out[15, 26] = t175*v14 - t175*v22 + t179 + t180*v15
     out[15, 37] = -t171 + t181*v14
     out[15, 38] = -t182
     out[15, 39] = -t10*t182 - t148*t97
@@ -2308,7 +2296,7 @@ def _djvdp(x, p, law, v, out):
     out[16, 18] = t196 + t72
     out[16, 23] = -t197 + 2.0*t41*v8 - t75
     out[16, 24] = -t197*t76
-    out[16, 26] = -t198 + t199*v17 + 2.0*t41*v22 - t79
+    out[16, 26] = -t198 + 2.0*t41*v22 - t79 - t80*v17
     out[16, 27] = -t198*t76
     out[16, 36] = t47*v3 + t81*v16
     out[16, 37] = -t48*v17
@@ -2319,16 +2307,16 @@ def _djvdp(x, p, law, v, out):
     out[16, 49] = t91*v17 + t92*v16 + t95*v2
     out[17, 0] = -t99*v3
     out[17, 4] = -t101*v16
-    out[17, 5] = t109*v3 + t125*v17 + t127*v2 + t129 + t200*v16 + t201*v22
+    out[17, 5] = t109*v3 - t112*v22 + t125*v17 + t127*v2 + t129 + t200*v16
     out[17, 11] = t133*t202 + t137*v16
     out[17, 12] = -t140*v17 - t142*t202 + t143*v16 + t147*v3
     out[17, 13] = -t139*t203 + t150*v16 + t153*v3
     out[17, 14] = -t157*v3 - t158 - t204*v17
-    out[17, 17] = t161*v17 - t164 - t205
+    out[17, 17] = -t160*v17 - t164 - t205
     out[17, 18] = t160*v17 + t170 + t205
     out[17, 22] = -t172 - t206*t6
     out[17, 25] = -t173*v17 - t174
-    out[17, 26] = t175*v22 + t176*v16 + t179 + t180*v17
+    out[17, 26] = -t175*v16 + t175*v22 + t179 + t180*v17
     out[17, 37] = t181*v16 - t206
     out[17, 38] = -t207
     out[17, 39] = -t10*t207 - t203*t97
@@ -2362,11 +2350,11 @@ def _djvdp(x, p, law, v, out):
     out[19, 12] = -t140*v19 - t142*t219 + t143*v18 + t147*v5
     out[19, 13] = -t139*t220 + t150*v18 + t153*v5
     out[19, 14] = -t157*v5 - t204*v19 - t221
-    out[19, 17] = t161*v19 - t222 - t224
+    out[19, 17] = -t160*v19 - t222 - t224
     out[19, 18] = t160*v19 + t224 + t225
     out[19, 22] = t226 - t227*t6
     out[19, 25] = -t173*v19 - t228
-    out[19, 26] = t175*v18 + t176*v24 + t180*v19 + t229
+    out[19, 26] = t175*v18 - t175*v24 + t180*v19 + t229
     out[19, 37] = t181*v18 - t227
     out[19, 38] = -t230
     out[19, 39] = -t10*t230 - t220*t97
@@ -2384,7 +2372,7 @@ def _djvdp(x, p, law, v, out):
     out[20, 18] = t213 + t231
     out[20, 23] = -t215 - t232 + 2.0*t41*v10
     out[20, 24] = -t232*t76
-    out[20, 26] = t199*v21 - t217 - t233 + 2.0*t41*v24
+    out[20, 26] = -t217 - t233 + 2.0*t41*v24 - t80*v21
     out[20, 27] = -t233*t76
     out[20, 36] = t47*v7 + t81*v20
     out[20, 37] = -t48*v21
@@ -2395,16 +2383,16 @@ def _djvdp(x, p, law, v, out):
     out[20, 49] = t91*v21 + t92*v20 + t95*v6
     out[21, 0] = -t99*v7
     out[21, 4] = -t101*v20
-    out[21, 5] = t109*v7 + t125*v21 + t127*v6 + t200*v20 + t201*v24 + t218
+    out[21, 5] = t109*v7 - t112*v24 + t125*v21 + t127*v6 + t200*v20 + t218
     out[21, 11] = t133*t234 + t137*v20
     out[21, 12] = -t140*v21 - t142*t234 + t143*v20 + t147*v7
     out[21, 13] = -t139*t235 + t150*v20 + t153*v7
     out[21, 14] = -t157*v7 - t204*v21 - t221
-    out[21, 17] = t161*v21 - t222 - t236
+    out[21, 17] = -t160*v21 - t222 - t236
     out[21, 18] = t160*v21 + t225 + t236
     out[21, 22] = t226 - t237*t6
     out[21, 25] = -t173*v21 - t228
-    out[21, 26] = t175*v24 + t176*v20 + t180*v21 + t229
+    out[21, 26] = -t175*v20 + t175*v24 + t180*v21 + t229
     out[21, 37] = t181*v20 - t237
     out[21, 38] = -t238
     out[21, 39] = -t10*t238 - t235*t97
@@ -2671,19 +2659,15 @@ def jacobian_profile(x, p, out):
     # common subexpressions
     t0 = 2.0/mw
     t1 = Kpy*t0
-    t2 = -t1
     t3 = L1*t1
     t4 = Cpy*t0
-    t5 = -t4
     t6 = L2*t4
-    t7 = -t6
-    t8 = L1*t4 + t7
+    t8 = L1*t4 - t6
     t9 = (1.0/Iwz)
     t10 = (b1*b1)
     t11 = 2.0*t10
     t12 = Kpx*t11
     t13 = t12*t9
-    t14 = -t13
     t15 = 2.0*Cpy
     t16 = L1*t15
     t17 = t16*t9
@@ -2695,10 +2679,7 @@ def jacobian_profile(x, p, out):
     t23 = t15*t22
     t24 = t21*t9 + t23*t9
     t25 = 4.0*Cpy*L1*L2*t9 - t15*t20*t9 - t24
-    t26 = -t19
     t27 = -L2*t17 + t24
-    t28 = -t3
-    t29 = -t8
     t30 = (1.0/mt)
     t31 = 2.0*t30
     t32 = Kpy*t31
@@ -2719,7 +2700,6 @@ def jacobian_profile(x, p, out):
     t47 = (1.0/Itz)
     t48 = 2.0*Kpy*L1*t47
     t49 = t12*t47
-    t50 = -t48
     t51 = 4.0*t10
     t52 = Ksx*(b2*b2)
     t53 = 2.0*t52
@@ -2727,7 +2707,6 @@ def jacobian_profile(x, p, out):
     t55 = t47*t53
     t56 = t18*t47
     t57 = t47*(-L2*t16 + t21 + t23)
-    t58 = -t56
     t59 = Csx*(b3*b3)
     t60 = 2.0*t59
     t61 = t47*(-Cpx*t51 - t22*t42 - t60)
@@ -2743,7 +2722,7 @@ def jacobian_profile(x, p, out):
     t71 = 4.0*(Lc*Lc)
     t72 = t43*t68
     t73 = t60*t67
-    # outputs (129 operations)
+    # outputs (146 operations)
     out[:, :] = 0.0
     out[0, 14] = 1.0
     out[1, 15] = 1.0
@@ -2759,55 +2738,55 @@ def jacobian_profile(x, p, out):
     out[11, 25] = 1.0
     out[12, 26] = 1.0
     out[13, 27] = 1.0
-    out[14, 0] = t2
+    out[14, 0] = -t1
     out[14, 8] = t1
     out[14, 9] = t3
-    out[14, 14] = t5
+    out[14, 14] = -t4
     out[14, 15] = t8
     out[14, 22] = t4
     out[14, 23] = t6
-    out[15, 1] = t14
+    out[15, 1] = -t13
     out[15, 9] = t13
     out[15, 14] = t19
     out[15, 15] = t25
-    out[15, 22] = t26
+    out[15, 22] = -t19
     out[15, 23] = t27
-    out[16, 2] = t2
+    out[16, 2] = -t1
     out[16, 8] = t1
-    out[16, 9] = t28
-    out[16, 16] = t5
-    out[16, 17] = t29
+    out[16, 9] = -t3
+    out[16, 16] = -t4
+    out[16, 17] = -t8
     out[16, 22] = t4
-    out[16, 23] = t7
-    out[17, 3] = t14
+    out[16, 23] = -t6
+    out[17, 3] = -t13
     out[17, 9] = t13
-    out[17, 16] = t26
+    out[17, 16] = -t19
     out[17, 17] = t25
     out[17, 22] = t19
     out[17, 23] = t27
-    out[18, 4] = t2
+    out[18, 4] = -t1
     out[18, 10] = t1
     out[18, 11] = t3
-    out[18, 18] = t5
+    out[18, 18] = -t4
     out[18, 19] = t8
     out[18, 24] = t4
     out[18, 25] = t6
-    out[19, 5] = t14
+    out[19, 5] = -t13
     out[19, 11] = t13
     out[19, 18] = t19
     out[19, 19] = t25
-    out[19, 24] = t26
+    out[19, 24] = -t19
     out[19, 25] = t27
-    out[20, 6] = t2
+    out[20, 6] = -t1
     out[20, 10] = t1
-    out[20, 11] = t28
-    out[20, 20] = t5
-    out[20, 21] = t29
+    out[20, 11] = -t3
+    out[20, 20] = -t4
+    out[20, 21] = -t8
     out[20, 24] = t4
-    out[20, 25] = t7
-    out[21, 7] = t14
+    out[20, 25] = -t6
+    out[21, 7] = -t13
     out[21, 11] = t13
-    out[21, 20] = t26
+    out[21, 20] = -t19
     out[21, 21] = t25
     out[21, 24] = t19
     out[21, 25] = t27
@@ -2825,13 +2804,13 @@ def jacobian_profile(x, p, out):
     out[22, 27] = t46
     out[23, 0] = t48
     out[23, 1] = t49
-    out[23, 2] = t50
+    out[23, 2] = -t48
     out[23, 3] = t49
     out[23, 9] = t54
     out[23, 13] = t55
     out[23, 14] = t56
     out[23, 15] = t57
-    out[23, 16] = t58
+    out[23, 16] = -t56
     out[23, 17] = t57
     out[23, 23] = t61
     out[23, 27] = t62
@@ -2849,13 +2828,13 @@ def jacobian_profile(x, p, out):
     out[24, 27] = -t46
     out[25, 4] = t48
     out[25, 5] = t49
-    out[25, 6] = t50
+    out[25, 6] = -t48
     out[25, 7] = t49
     out[25, 11] = t54
     out[25, 13] = t55
     out[25, 18] = t56
     out[25, 19] = t57
-    out[25, 20] = t58
+    out[25, 20] = -t56
     out[25, 21] = t57
     out[25, 25] = t61
     out[25, 27] = t62
@@ -2923,13 +2902,12 @@ def beta_profile(x, p, out):
     phidot_w11 = phip_w11*y_w11_dot  # (profile)
     t0 = a*f33
     t1 = kappa*t0
-    t2 = -t1
     t3 = (1.0/r0)
     t4 = f33*t3
     t5 = (1.0/V)
     t6 = t0*t5
     t7 = psi_w11_dot*t6
-    Fs_Lx11 = dr_L11*t4 + t2 + t7  # (15a)
+    Fs_Lx11 = dr_L11*t4 - t1 + t7  # (15a)
     t8 = f11*t5
     t9 = phidot_w11*t8
     t10 = -f12*kappa
@@ -2955,7 +2933,7 @@ def beta_profile(x, p, out):
     phip_w12 = T_phi_w1_12  # (profile)
     phidot_w12 = phip_w12*y_w12_dot  # (profile)
     t15 = psi_w12_dot*t6
-    Fs_Lx12 = dr_L12*t4 + t15 + t2  # (15a)
+    Fs_Lx12 = dr_L12*t4 - t1 + t15  # (15a)
     t16 = phidot_w12*t8
     t17 = -f11*psi_w12 + psi_w12_dot*t11 + r0*t16 + t10 + t8*y_w12_dot
     Fs_Ly12 = -dr_L12*t16 + f12*sdelta_L12*t3 - t17  # (15b)
@@ -2976,7 +2954,7 @@ def beta_profile(x, p, out):
     phip_w21 = T_phi_w1_21  # (profile)
     phidot_w21 = phip_w21*y_w21_dot  # (profile)
     t18 = psi_w21_dot*t6
-    Fs_Lx21 = dr_L21*t4 + t18 + t2  # (15a)
+    Fs_Lx21 = dr_L21*t4 - t1 + t18  # (15a)
     t19 = phidot_w21*t8
     t20 = -f11*psi_w21 + psi_w21_dot*t11 + r0*t19 + t10 + t8*y_w21_dot
     Fs_Ly21 = -dr_L21*t19 + f12*sdelta_L21*t3 - t20  # (15b)
@@ -2997,7 +2975,7 @@ def beta_profile(x, p, out):
     phip_w22 = T_phi_w1_22  # (profile)
     phidot_w22 = phip_w22*y_w22_dot  # (profile)
     t21 = psi_w22_dot*t6
-    Fs_Lx22 = dr_L22*t4 + t2 + t21  # (15a)
+    Fs_Lx22 = dr_L22*t4 - t1 + t21  # (15a)
     t22 = phidot_w22*t8
     t23 = -f11*psi_w22 + psi_w22_dot*t11 + r0*t22 + t10 + t8*y_w22_dot
     Fs_Ly22 = -dr_L22*t22 + f12*sdelta_L22*t3 - t23  # (15b)
@@ -3006,7 +2984,7 @@ def beta_profile(x, p, out):
     Fn_L22 = math.sqrt((Fs_Lx22*Fs_Lx22) + (Fs_Ly22*Fs_Ly22))  # (19)
     Fn_R22 = math.sqrt((Fs_Rx22*Fs_Rx22) + (Fs_Ry22*Fs_Ry22))  # (19)
     beta_22 = Fn_L22*t14 + Fn_R22*t14  # (18)
-    # outputs (202 operations)
+    # outputs (201 operations)
     out[0] = beta_11
     out[1] = beta_12
     out[2] = beta_21
@@ -3054,13 +3032,12 @@ def creep_norms_profile(x, p, out):
     phidot_w11 = phip_w11*y_w11_dot  # (profile)
     t0 = a*f33
     t1 = kappa*t0
-    t2 = -t1
     t3 = (1.0/r0)
     t4 = f33*t3
     t5 = (1.0/V)
     t6 = t0*t5
     t7 = psi_w11_dot*t6
-    Fs_Lx11 = dr_L11*t4 + t2 + t7  # (15a)
+    Fs_Lx11 = dr_L11*t4 - t1 + t7  # (15a)
     t8 = f11*t5
     t9 = phidot_w11*t8
     t10 = -f12*kappa
@@ -3084,7 +3061,7 @@ def creep_norms_profile(x, p, out):
     phip_w12 = T_phi_w1_12  # (profile)
     phidot_w12 = phip_w12*y_w12_dot  # (profile)
     t14 = psi_w12_dot*t6
-    Fs_Lx12 = dr_L12*t4 + t14 + t2  # (15a)
+    Fs_Lx12 = dr_L12*t4 - t1 + t14  # (15a)
     t15 = phidot_w12*t8
     t16 = -f11*psi_w12 + psi_w12_dot*t11 + r0*t15 + t10 + t8*y_w12_dot
     Fs_Ly12 = -dr_L12*t15 + f12*sdelta_L12*t3 - t16  # (15b)
@@ -3104,7 +3081,7 @@ def creep_norms_profile(x, p, out):
     phip_w21 = T_phi_w1_21  # (profile)
     phidot_w21 = phip_w21*y_w21_dot  # (profile)
     t17 = psi_w21_dot*t6
-    Fs_Lx21 = dr_L21*t4 + t17 + t2  # (15a)
+    Fs_Lx21 = dr_L21*t4 - t1 + t17  # (15a)
     t18 = phidot_w21*t8
     t19 = -f11*psi_w21 + psi_w21_dot*t11 + r0*t18 + t10 + t8*y_w21_dot
     Fs_Ly21 = -dr_L21*t18 + f12*sdelta_L21*t3 - t19  # (15b)
@@ -3124,7 +3101,7 @@ def creep_norms_profile(x, p, out):
     phip_w22 = T_phi_w1_22  # (profile)
     phidot_w22 = phip_w22*y_w22_dot  # (profile)
     t20 = psi_w22_dot*t6
-    Fs_Lx22 = dr_L22*t4 + t2 + t20  # (15a)
+    Fs_Lx22 = dr_L22*t4 - t1 + t20  # (15a)
     t21 = phidot_w22*t8
     t22 = -f11*psi_w22 + psi_w22_dot*t11 + r0*t21 + t10 + t8*y_w22_dot
     Fs_Ly22 = -dr_L22*t21 + f12*sdelta_L22*t3 - t22  # (15b)
@@ -3132,7 +3109,7 @@ def creep_norms_profile(x, p, out):
     Fs_Ry22 = -dr_R22*t21 - sdelta_R22*t13 - t22  # (16b)
     Fn_L22 = math.sqrt((Fs_Lx22*Fs_Lx22) + (Fs_Ly22*Fs_Ly22))  # (19)
     Fn_R22 = math.sqrt((Fs_Rx22*Fs_Rx22) + (Fs_Ry22*Fs_Ry22))  # (19)
-    # outputs (188 operations)
+    # outputs (187 operations)
     out[0] = Fn_L11
     out[1] = Fn_R11
     out[2] = Fn_L12
@@ -3263,7 +3240,6 @@ def dfdp_profile(x, p, out):
     t37 = W*t22
     t38 = -kappa*t16*t37/(g*g)
     t39 = t18*t37
-    t40 = -t37
     t41 = 2.0*V*kappa
     t42 = t17*t37*t41
     t43 = Cpy*t31
@@ -3307,7 +3283,6 @@ def dfdp_profile(x, p, out):
     t81 = L2*t64
     t82 = t10*t81
     t83 = t57*t65
-    t84 = -t76
     t85 = -4.0*Cpy*L2*psi_t1_dot*t64 + t10*t79
     t86 = t49*t64
     t87 = psi_t1*t86
@@ -3376,7 +3351,6 @@ def dfdp_profile(x, p, out):
     t150 = t149*t79
     t151 = t122*t81
     t152 = t149*t81
-    t153 = -t147
     t154 = -4.0*Cpy*L2*psi_t2_dot*t64 + t122*t79
     t155 = psi_t2*t86
     t156 = psi_t2_dot*t86
@@ -3427,7 +3401,6 @@ def dfdp_profile(x, p, out):
     t201 = Lc*t188
     t202 = Lc*t185
     t203 = t178*(mt*t179 - mt*t19)
-    t204 = -g
     t205 = Itz**(-2.0)
     t206 = (b3*b3)
     t207 = 2.0*t206
@@ -3486,7 +3459,7 @@ def dfdp_profile(x, p, out):
     t260 = (1.0/Icz)
     t261 = 8.0*psi_c
     t262 = 8.0*psi_c_dot
-    # outputs (1081 operations)
+    # outputs (1084 operations)
     out[:, :] = 0.0
     out[14, 0] = 2.0*Cpy*L2*psi_w11_dot*t0 + 2.0*Cpy*t0*y_w11_dot + 2.0*Kpy*t0*y_w11 - t0*t9 - t14 - t21 - t3 - t6
     out[14, 17] = t23 + t26
@@ -3496,12 +3469,12 @@ def dfdp_profile(x, p, out):
     out[14, 40] = t36
     out[14, 46] = t38
     out[14, 47] = t39
-    out[14, 48] = t40
+    out[14, 48] = -t37
     out[14, 49] = t42
     out[15, 5] = Cpx*t44*t50 + Kpx*t44*t55 + L2*t43*t44 - psi_w11_dot*t45*t57 - t43*t45 + t44*t54*t8 - t47 + t51 + t53*t8 + t63
     out[15, 14] = -t64*t69 - t65*t67 + t75
     out[15, 17] = -t76 + t77 - t80 - t82 + t83
-    out[15, 18] = -t77 + t80 - t83 - t84 - t85
+    out[15, 18] = t76 - t77 + t80 - t83 - t85
     out[15, 22] = -t55*t64 + t87
     out[15, 25] = -t50*t64 + t88
     out[15, 26] = 4.0*L1*L2*psi_w11_dot*t64 + 2.0*L1*t64*y_w11_dot - L2*t31*t64 - psi_w11_dot*t64*t92 - t65*t91 + t89 - t90 - t94
@@ -3513,11 +3486,11 @@ def dfdp_profile(x, p, out):
     out[16, 40] = t36
     out[16, 46] = t38
     out[16, 47] = t39
-    out[16, 48] = t40
+    out[16, 48] = -t37
     out[16, 49] = t42
     out[17, 5] = Cpx*t106*t44 + Kpx*t107*t44 - psi_w12_dot*t45*t57 - t105*t44 + t44*t54*t99 + t45*t96 + t47 - t51 + t53*t99 + t63
     out[17, 14] = -t108*t64 - t109*t64 + t75
-    out[17, 17] = -t110 - t112 + t113 - t82 - t84
+    out[17, 17] = -t110 - t112 + t113 + t76 - t82
     out[17, 18] = t110 + t112 - t113 - t76 - t85
     out[17, 22] = -t107*t64 + t87
     out[17, 25] = -t106*t64 + t88
@@ -3530,12 +3503,12 @@ def dfdp_profile(x, p, out):
     out[18, 40] = t36
     out[18, 46] = t38
     out[18, 47] = t39
-    out[18, 48] = t40
+    out[18, 48] = -t37
     out[18, 49] = t42
     out[19, 5] = Cpx*t137*t44 + Kpx*t139*t44 + L2*t135*t44 - psi_w21_dot*t45*t57 + t120*t44*t54 + t120*t53 - t135*t45 - t136 + t138 + t141
     out[19, 14] = -t142*t64 - t143*t64 + t146
     out[19, 17] = -t147 + t148 - t150 - t151 + t152
-    out[19, 18] = -t148 + t150 - t152 - t153 - t154
+    out[19, 18] = t147 - t148 + t150 - t152 - t154
     out[19, 22] = -t139*t64 + t155
     out[19, 25] = -t137*t64 + t156
     out[19, 26] = 4.0*L1*L2*psi_w21_dot*t64 + 2.0*L1*t64*y_w21_dot - L2*t131*t64 - psi_w21_dot*t114 - psi_w21_dot*t64*t92 + t157 - t158 - t159
@@ -3547,11 +3520,11 @@ def dfdp_profile(x, p, out):
     out[20, 40] = t36
     out[20, 46] = t38
     out[20, 47] = t39
-    out[20, 48] = t40
+    out[20, 48] = -t37
     out[20, 49] = t42
     out[21, 5] = Cpx*t170*t44 + Kpx*t171*t44 - psi_w22_dot*t45*t57 + t136 - t138 + t141 + t161*t45 + t164*t44*t54 + t164*t53 - t169*t44
     out[21, 14] = t146 - t172*t64 - t173*t64
-    out[21, 17] = -t151 - t153 - t174 - t176 + t177
+    out[21, 17] = t147 - t151 - t174 - t176 + t177
     out[21, 18] = -t147 - t154 + t174 + t176 - t177
     out[21, 22] = t155 - t171*t64
     out[21, 25] = t156 - t170*t64
@@ -3566,7 +3539,7 @@ def dfdp_profile(x, p, out):
     out[22, 32] = t178*(-t1 + t196 + t202)
     out[22, 46] = t203
     out[22, 47] = t16
-    out[22, 48] = t204
+    out[22, 48] = -g
     out[22, 49] = t41
     out[23, 7] = -t205*(2.0*Cpx*psi_w11_dot*t48 + 2.0*Cpx*psi_w12_dot*t48 - Cpx*t214 + 2.0*Cpy*L2*y_w11_dot + 2.0*Cpy*psi_w11_dot*t54 + 2.0*Cpy*psi_w12_dot*t54 - Cpy*t215 + 2.0*Kpx*psi_w11*t48 + 2.0*Kpx*psi_w12*t48 - Kpx*t216 + 2.0*Kpy*L1*y_w11 - Kpy*t217 - L1*t100 - L1*t98 - L2*t9 - t105 - t209 - t213 - t218)
     out[23, 14] = t219*(-psi_t1*t221 + psi_w11_dot*t67 + t108 + t109 - t220*t58 + t69)
@@ -3590,7 +3563,7 @@ def dfdp_profile(x, p, out):
     out[24, 32] = t178*(-t115 - t202 + 2.0*y_c_dot)
     out[24, 46] = t203
     out[24, 47] = t16
-    out[24, 48] = t204
+    out[24, 48] = -g
     out[24, 49] = t41
     out[25, 7] = -t205*(2.0*Cpx*psi_w21_dot*t48 + 2.0*Cpx*psi_w22_dot*t48 - Cpx*t245 + 2.0*Cpy*L2*y_w21_dot + 2.0*Cpy*psi_w21_dot*t54 + 2.0*Cpy*psi_w22_dot*t54 - Cpy*t246 + 2.0*Kpx*psi_w21*t48 + 2.0*Kpx*psi_w22*t48 - Kpx*t247 + 2.0*Kpy*L1*y_w21 - Kpy*t248 - L1*t163 - L1*t165 - L2*t121 - t169 - t218 - t242 - t244)
     out[25, 14] = t219*(-psi_t2*t221 - t140*t220 + t142 + t143 + t172 + t173)
@@ -3609,7 +3582,7 @@ def dfdp_profile(x, p, out):
     out[26, 32] = t251*(t1 + t115 - t252)
     out[26, 46] = t251*(mc*t179 - mc*t19)
     out[26, 47] = t16
-    out[26, 48] = t204
+    out[26, 48] = -g
     out[26, 49] = t41
     out[27, 10] = -(-Csx*t255 + 2.0*Csy*Lc*y_t1_dot - Csy*t257 - Ksx*t258 + 2.0*Ksy*Lc*y_t1 - Ksy*t259 - Lc*t236 - Lc*t237 + t209 + t213 + t242 + t244)/(Icz*Icz)
     out[27, 15] = t260*(-t223*t261 + t225 + t249)
@@ -3681,7 +3654,6 @@ def djvdp_profile(x, p, v, out):
     t1 = 2.0*L1
     t2 = Cpy*t1
     t3 = -2.0*Cpy*L2*t0 + t0*t2
-    t4 = -t3
     t5 = 2.0*t0
     t6 = Cpy*t5
     t7 = t6*v22
@@ -3707,7 +3679,6 @@ def djvdp_profile(x, p, v, out):
     t27 = t23 - t25
     t28 = Iwz**(-2.0)
     t29 = -2.0*Cpy*L2*t28 + t2*t28
-    t30 = -t29
     t31 = (L1*L1)
     t32 = 2.0*t31
     t33 = 4.0*Cpy
@@ -3732,7 +3703,6 @@ def djvdp_profile(x, p, v, out):
     t52 = -4.0*Cpx*b1*t48*v23 - 4.0*Kpx*b1*t48*v9
     t53 = -4.0*Cpy*L2*t48
     t54 = L1*t33*t48 + t53
-    t55 = -t54
     t56 = t10*t48
     t57 = Cpy*t56
     t58 = t57*v23
@@ -3747,13 +3717,11 @@ def djvdp_profile(x, p, v, out):
     t67 = -2.0*t34*t48*v9
     t68 = -2.0*t34*t48*v23
     t69 = -t56 + t63
-    t70 = -t69
     t71 = t38*t48
     t72 = -L2*t63 + t71
     t73 = t72*v23
     t74 = 4.0*L1*L2*t48 - t32*t48 - t71
     t75 = t18*v17
-    t76 = -t27
     t77 = Kpx*v3
     t78 = t60*v16 - t61
     t79 = t6*v24
@@ -3880,56 +3848,56 @@ def djvdp_profile(x, p, v, out):
     t200 = 2.0*t194
     t201 = t193*t194
     t202 = t133*t200
-    # outputs (961 operations)
+    # outputs (960 operations)
     out[:, :] = 0.0
-    out[14, 0] = 2.0*Cpy*t0*v14 + 2.0*Kpy*t0*v0 - t15 + t4*v15 - t7 - t9
+    out[14, 0] = 2.0*Cpy*t0*v14 + 2.0*Kpy*t0*v0 - t15 - t3*v15 - t7 - t9
     out[14, 17] = t19 + t21
     out[14, 18] = -t19 - t22
     out[14, 23] = -t17*v0 + t17*v8 + t24
     out[14, 26] = -t17*v14 + t17*v22 + t26 + t27*v15
-    out[15, 5] = t29*v22 + t30*v14 + t41*v15 + t43*t44 + t46
+    out[15, 5] = -t29*v14 + t29*v22 + t41*v15 + t43*t44 + t46
     out[15, 14] = -t44*t51 - t50*v15 - t52
-    out[15, 17] = t55*v15 - t58 - t62
+    out[15, 17] = -t54*v15 - t58 - t62
     out[15, 18] = t54*v15 + t62 + t65
     out[15, 22] = -t66*v1 - t67
     out[15, 25] = -t66*v15 - t68
-    out[15, 26] = t69*v14 + t70*v22 + t73 + t74*v15
+    out[15, 26] = t69*v14 - t69*v22 + t73 + t74*v15
     out[16, 0] = t15 + t3*v17 + t6*v16 - t7 + t8*v2 - t9
     out[16, 17] = -t21 - t75
     out[16, 18] = t22 + t75
     out[16, 23] = 2.0*t16*v8 - t17*v2 - t24
-    out[16, 26] = 2.0*t16*v22 - t17*v16 - t26 + t76*v17
-    out[17, 5] = t29*v16 + t30*v22 + t41*v17 + t43*t77 + t46
+    out[16, 26] = 2.0*t16*v22 - t17*v16 - t26 - t27*v17
+    out[17, 5] = t29*v16 - t29*v22 + t41*v17 + t43*t77 + t46
     out[17, 14] = -t50*v17 - t51*t77 - t52
-    out[17, 17] = t55*v17 - t58 - t78
+    out[17, 17] = -t54*v17 - t58 - t78
     out[17, 18] = t54*v17 + t65 + t78
     out[17, 22] = -t66*v3 - t67
     out[17, 25] = -t66*v17 - t68
-    out[17, 26] = t69*v22 + t70*v16 + t73 + t74*v17
-    out[18, 0] = 2.0*Cpy*t0*v18 + 2.0*Kpy*t0*v4 + t4*v19 - t79 - t80 - t81
+    out[17, 26] = -t69*v16 + t69*v22 + t73 + t74*v17
+    out[18, 0] = 2.0*Cpy*t0*v18 + 2.0*Kpy*t0*v4 - t3*v19 - t79 - t80 - t81
     out[18, 17] = t82 + t83
     out[18, 18] = -t82 - t84
     out[18, 23] = t17*v10 - t17*v4 + t85
     out[18, 26] = -t17*v18 + t17*v24 + t27*v19 + t86
-    out[19, 5] = t29*v24 + t30*v18 + t41*v19 + t87*v5 + t88
+    out[19, 5] = -t29*v18 + t29*v24 + t41*v19 + t87*v5 + t88
     out[19, 14] = -t50*v19 - t89*v5 - t90
-    out[19, 17] = t55*v19 - t91 - t93
+    out[19, 17] = -t54*v19 - t91 - t93
     out[19, 18] = t54*v19 + t93 + t94
     out[19, 22] = -t66*v5 + t95
     out[19, 25] = -t66*v19 - t96
-    out[19, 26] = t69*v18 + t70*v24 + t74*v19 + t97
+    out[19, 26] = t69*v18 - t69*v24 + t74*v19 + t97
     out[20, 0] = t3*v21 + t6*v20 - t79 + t8*v6 - t80 + t81
     out[20, 17] = -t83 - t98
     out[20, 18] = t84 + t98
     out[20, 23] = 2.0*t16*v10 - t17*v6 - t85
-    out[20, 26] = 2.0*t16*v24 - t17*v20 + t76*v21 - t86
-    out[21, 5] = t29*v20 + t30*v24 + t41*v21 + t87*v7 + t88
+    out[20, 26] = 2.0*t16*v24 - t17*v20 - t27*v21 - t86
+    out[21, 5] = t29*v20 - t29*v24 + t41*v21 + t87*v7 + t88
     out[21, 14] = -t50*v21 - t89*v7 - t90
-    out[21, 17] = t55*v21 - t91 - t99
+    out[21, 17] = -t54*v21 - t91 - t99
     out[21, 18] = t54*v21 + t94 + t99
     out[21, 22] = -t66*v7 + t95
     out[21, 25] = -t66*v21 - t96
-    out[21, 26] = t69*v24 + t70*v20 + t74*v21 + t97
+    out[21, 26] = -t69*v20 + t69*v24 + t74*v21 + t97
     out[22, 1] = -t102*v15 - t103*v17 - t105*v22 - t108*v8 - t110*v14 - t110*v16 - t111*v0 - t111*v2 - t114 - t117 - t118
     out[22, 17] = -t122
     out[22, 18] = t122

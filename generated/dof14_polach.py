@@ -61,7 +61,7 @@ the first one's renamed (checked when they are generated), so one function serve
 all, and every model of this creep law: they are imported from
 generated.wheelset_polach (tread and flange) and generated.wheelset_polach_profile (profile).
 
-Operation counts (the kernel's own code and one call of its wheelset function): residual 500, jacobian 531, beta 151, creep_norms 124, B 553, C 1132, dfdp 2107, djvdp 3139 (130 nonzero Jacobian entries); profile law: residual 432, jacobian 569, beta 202, creep_norms 124, B 791, C 1929, dfdp 1518, djvdp 2822 (130).
+Operation counts (the kernel's own code and one call of its wheelset function): residual 500, jacobian 486, beta 151, creep_norms 124, B 549, C 1124, dfdp 2125, djvdp 3007 (130 nonzero Jacobian entries); profile law: residual 432, jacobian 534, beta 201, creep_norms 119, B 792, C 1933, dfdp 1546, djvdp 2726 (130).
 
 State x (28):
     x[0] = y_w11
@@ -199,7 +199,7 @@ CONTACTS = ("tread", "flange", "profile",)
 #: an array (an int64 at run time): with a literal index numba would compile the kernel
 #: again for each law
 LAW_INDEX = np.arange(2, dtype=np.int64)
-SOURCE_HASH = "7409efd787a70aa25f1cf938cf028ecabfe459403e35645a299c3c9abc914f1a"
+SOURCE_HASH = "2a90d7b79e9397eb272a888a8d05ca55d2ccc2a1ff81e35c20a99e4c668b51de"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",
@@ -565,7 +565,6 @@ def _jacobian(x, p, law, out):
     t8 = kappa*lam*phise*t3*t5 - t2 - t4*t6*t7 - t4
     t9 = L1*t2
     t10 = Cpy*t1
-    t11 = -t10
     t12 = L2*t10
     t13 = (1.0/Iwz)
     t14 = (b1*b1)
@@ -575,9 +574,6 @@ def _jacobian(x, p, law, out):
     t18 = W*a*kappa*lam*phise*t13*t5*t6 + W*a*lam*t13 - a*lam*mw*t13*t7 - t17
     t19 = -Iwy*V*lam*t13*t3/r0
     t20 = Cpx*t16
-    t21 = -t20
-    t22 = -t9
-    t23 = -t12
     t24 = (1.0/mt)
     t25 = 2.0*t24
     t26 = Kpy*t25
@@ -597,7 +593,6 @@ def _jacobian(x, p, law, out):
     t40 = Kpy*L1*t39
     t41 = t15*t38
     t42 = Kpx*t41
-    t43 = -t40
     t44 = 4.0*t14
     t45 = Ksx*(b2*b2)
     t46 = 2.0*t45
@@ -605,7 +600,6 @@ def _jacobian(x, p, law, out):
     t48 = t38*t46
     t49 = Cpy*L2*t39
     t50 = Cpx*t41
-    t51 = -t49
     t52 = Csx*(b3*b3)
     t53 = 2.0*t52
     t54 = t38*(-Cpx*t44 - (L2*L2)*t33 - t53)
@@ -621,7 +615,7 @@ def _jacobian(x, p, law, out):
     t64 = 4.0*(Lc*Lc)
     t65 = t34*t61
     t66 = t53*t60
-    # outputs (134 operations)
+    # outputs (144 operations)
     out[:, :] = 0.0
     out[0, 14] = 1.0
     out[1, 15] = 1.0
@@ -640,46 +634,46 @@ def _jacobian(x, p, law, out):
     out[14, 0] = t8
     out[14, 8] = t2
     out[14, 9] = t9
-    out[14, 14] = t11
+    out[14, 14] = -t10
     out[14, 22] = t10
     out[14, 23] = t12
     out[15, 1] = t18
     out[15, 9] = t17
     out[15, 14] = t19
-    out[15, 15] = t21
+    out[15, 15] = -t20
     out[15, 23] = t20
     out[16, 2] = t8
     out[16, 8] = t2
-    out[16, 9] = t22
-    out[16, 16] = t11
+    out[16, 9] = -t9
+    out[16, 16] = -t10
     out[16, 22] = t10
-    out[16, 23] = t23
+    out[16, 23] = -t12
     out[17, 3] = t18
     out[17, 9] = t17
     out[17, 16] = t19
-    out[17, 17] = t21
+    out[17, 17] = -t20
     out[17, 23] = t20
     out[18, 4] = t8
     out[18, 10] = t2
     out[18, 11] = t9
-    out[18, 18] = t11
+    out[18, 18] = -t10
     out[18, 24] = t10
     out[18, 25] = t12
     out[19, 5] = t18
     out[19, 11] = t17
     out[19, 18] = t19
-    out[19, 19] = t21
+    out[19, 19] = -t20
     out[19, 25] = t20
     out[20, 6] = t8
     out[20, 10] = t2
-    out[20, 11] = t22
-    out[20, 20] = t11
+    out[20, 11] = -t9
+    out[20, 20] = -t10
     out[20, 24] = t10
-    out[20, 25] = t23
+    out[20, 25] = -t12
     out[21, 7] = t18
     out[21, 11] = t17
     out[21, 20] = t19
-    out[21, 21] = t21
+    out[21, 21] = -t20
     out[21, 25] = t20
     out[22, 0] = t26
     out[22, 2] = t26
@@ -693,13 +687,13 @@ def _jacobian(x, p, law, out):
     out[22, 27] = t37
     out[23, 0] = t40
     out[23, 1] = t42
-    out[23, 2] = t43
+    out[23, 2] = -t40
     out[23, 3] = t42
     out[23, 9] = t47
     out[23, 13] = t48
     out[23, 14] = t49
     out[23, 15] = t50
-    out[23, 16] = t51
+    out[23, 16] = -t49
     out[23, 17] = t50
     out[23, 23] = t54
     out[23, 27] = t55
@@ -715,13 +709,13 @@ def _jacobian(x, p, law, out):
     out[24, 27] = t37
     out[25, 4] = t40
     out[25, 5] = t42
-    out[25, 6] = t43
+    out[25, 6] = -t40
     out[25, 7] = t42
     out[25, 11] = t47
     out[25, 13] = t48
     out[25, 18] = t49
     out[25, 19] = t50
-    out[25, 20] = t51
+    out[25, 20] = -t49
     out[25, 21] = t50
     out[25, 25] = t54
     out[25, 27] = t55
@@ -1213,7 +1207,6 @@ def _dfdp(x, p, law, out):
     t196 = 2.0*psi_c_dot
     t197 = Lc*t196 + 2.0*y_c_dot
     t198 = t179*(mt*t180 - mt*t19)
-    t199 = -g
     t200 = Itz**(-2.0)
     t201 = 4.0*t70
     t202 = (L1*L1)
@@ -1246,10 +1239,8 @@ def _dfdp(x, p, law, out):
     t229 = 4.0*(Lc*Lc)
     t230 = psi_c_dot*t229
     t231 = psi_c*t229
-    t232 = -t227
-    t233 = t188*t232
-    t234 = -t228
-    t235 = t185*t234
+    t233 = -t188*t227
+    t235 = -t185*t228
     t236 = 2.0*psi_c_dot - psi_t1_dot - psi_t2_dot
     t237 = 2.0*psi_c - psi_t1 - psi_t2
     t238 = (1.0/Icz)
@@ -1371,7 +1362,7 @@ def _dfdp(x, p, law, out):
     out[22, 32] = t179*(-t1 + t197)
     out[22, 46] = t198
     out[22, 47] = t8
-    out[22, 48] = t199
+    out[22, 48] = -g
     out[22, 49] = t59
     out[23, 7] = -t200*(Cpx*t123 + Cpx*t98 + Cpy*L2*t42 + Kpx*t122 + Kpx*t96 + Kpy*L1*t39 - L1*t108 - L2*t106 + psi_t1*t206 + psi_t1_dot*t211 + t214)
     out[23, 14] = t215*(-psi_t1*t217 + t120 + t121 - t216*t74 + t89 + t91)
@@ -1393,7 +1384,7 @@ def _dfdp(x, p, law, out):
     out[24, 32] = t179*(-t127 + t197)
     out[24, 46] = t198
     out[24, 47] = t8
-    out[24, 48] = t199
+    out[24, 48] = -g
     out[24, 49] = t59
     out[25, 7] = -t200*(Cpx*t158 + Cpx*t176 + Cpy*L2*t142 + Kpx*t156 + Kpx*t175 + Kpy*L1*t140 - L1*t164 - L2*t162 + psi_t2*t206 + psi_t2_dot*t211 + t214)
     out[25, 14] = t215*(-psi_t2*t217 - t149*t216 + t152 + t153 + t173 + t174)
@@ -1412,16 +1403,16 @@ def _dfdp(x, p, law, out):
     out[26, 32] = t226*(t1 + t127 - 4.0*y_c_dot)
     out[26, 46] = t226*(mc*t180 - mc*t19)
     out[26, 47] = t8
-    out[26, 48] = t199
+    out[26, 48] = -g
     out[26, 49] = t59
     out[27, 10] = -(-Csy*t230 - Ksy*t231 - Lc*t233 - Lc*t235 - t205*t237 - t210*t236)/(Icz*Icz)
     out[27, 15] = -t218*t239
     out[27, 16] = -t220*t240
     out[27, 19] = t238*(-Csy*psi_c_dot*t241 - Ksy*psi_c*t241 - t233 - t235)
     out[27, 28] = -t204*t239
-    out[27, 29] = t238*(-t231 - t234*t242)
+    out[27, 29] = t238*(t228*t242 - t231)
     out[27, 31] = -t209*t240
-    out[27, 32] = t238*(-t230 - t232*t242)
+    out[27, 32] = t238*(t227*t242 - t230)
     # the contact part of each wheelset
     for k in range(WHEELSETS.shape[0]):
         _wheelset_dfdp(x, p, law, out, WHEELSETS[k, 0], WHEELSETS[k, 1], WHEELSETS[k, 2], WHEELSETS[k, 3])
@@ -2039,20 +2030,14 @@ def jacobian_profile(x, p, out):
     # common subexpressions
     t0 = 2.0/mw
     t1 = Kpy*t0
-    t2 = -t1
     t3 = L1*t1
     t4 = Cpy*t0
-    t5 = -t4
     t6 = L2*t4
     t7 = (b1*b1)
     t8 = 2.0*t7
     t9 = t8/Iwz
     t10 = Kpx*t9
-    t11 = -t10
     t12 = Cpx*t9
-    t13 = -t12
-    t14 = -t3
-    t15 = -t6
     t16 = (1.0/mt)
     t17 = 2.0*t16
     t18 = Kpy*t17
@@ -2072,7 +2057,6 @@ def jacobian_profile(x, p, out):
     t32 = Kpy*L1*t31
     t33 = t30*t8
     t34 = Kpx*t33
-    t35 = -t32
     t36 = 4.0*t7
     t37 = Ksx*(b2*b2)
     t38 = 2.0*t37
@@ -2080,7 +2064,6 @@ def jacobian_profile(x, p, out):
     t40 = t30*t38
     t41 = Cpy*L2*t31
     t42 = Cpx*t33
-    t43 = -t41
     t44 = Csx*(b3*b3)
     t45 = 2.0*t44
     t46 = t30*(-Cpx*t36 - (L2*L2)*t25 - t45)
@@ -2096,7 +2079,7 @@ def jacobian_profile(x, p, out):
     t56 = 4.0*(Lc*Lc)
     t57 = t26*t53
     t58 = t45*t52
-    # outputs (94 operations)
+    # outputs (110 operations)
     out[:, :] = 0.0
     out[0, 14] = 1.0
     out[1, 15] = 1.0
@@ -2112,45 +2095,45 @@ def jacobian_profile(x, p, out):
     out[11, 25] = 1.0
     out[12, 26] = 1.0
     out[13, 27] = 1.0
-    out[14, 0] = t2
+    out[14, 0] = -t1
     out[14, 8] = t1
     out[14, 9] = t3
-    out[14, 14] = t5
+    out[14, 14] = -t4
     out[14, 22] = t4
     out[14, 23] = t6
-    out[15, 1] = t11
+    out[15, 1] = -t10
     out[15, 9] = t10
-    out[15, 15] = t13
+    out[15, 15] = -t12
     out[15, 23] = t12
-    out[16, 2] = t2
+    out[16, 2] = -t1
     out[16, 8] = t1
-    out[16, 9] = t14
-    out[16, 16] = t5
+    out[16, 9] = -t3
+    out[16, 16] = -t4
     out[16, 22] = t4
-    out[16, 23] = t15
-    out[17, 3] = t11
+    out[16, 23] = -t6
+    out[17, 3] = -t10
     out[17, 9] = t10
-    out[17, 17] = t13
+    out[17, 17] = -t12
     out[17, 23] = t12
-    out[18, 4] = t2
+    out[18, 4] = -t1
     out[18, 10] = t1
     out[18, 11] = t3
-    out[18, 18] = t5
+    out[18, 18] = -t4
     out[18, 24] = t4
     out[18, 25] = t6
-    out[19, 5] = t11
+    out[19, 5] = -t10
     out[19, 11] = t10
-    out[19, 19] = t13
+    out[19, 19] = -t12
     out[19, 25] = t12
-    out[20, 6] = t2
+    out[20, 6] = -t1
     out[20, 10] = t1
-    out[20, 11] = t14
-    out[20, 20] = t5
+    out[20, 11] = -t3
+    out[20, 20] = -t4
     out[20, 24] = t4
-    out[20, 25] = t15
-    out[21, 7] = t11
+    out[20, 25] = -t6
+    out[21, 7] = -t10
     out[21, 11] = t10
-    out[21, 21] = t13
+    out[21, 21] = -t12
     out[21, 25] = t12
     out[22, 0] = t18
     out[22, 2] = t18
@@ -2164,13 +2147,13 @@ def jacobian_profile(x, p, out):
     out[22, 27] = t29
     out[23, 0] = t32
     out[23, 1] = t34
-    out[23, 2] = t35
+    out[23, 2] = -t32
     out[23, 3] = t34
     out[23, 9] = t39
     out[23, 13] = t40
     out[23, 14] = t41
     out[23, 15] = t42
-    out[23, 16] = t43
+    out[23, 16] = -t41
     out[23, 17] = t42
     out[23, 23] = t46
     out[23, 27] = t47
@@ -2186,13 +2169,13 @@ def jacobian_profile(x, p, out):
     out[24, 27] = t29
     out[25, 4] = t32
     out[25, 5] = t34
-    out[25, 6] = t35
+    out[25, 6] = -t32
     out[25, 7] = t34
     out[25, 11] = t39
     out[25, 13] = t40
     out[25, 18] = t41
     out[25, 19] = t42
-    out[25, 20] = t43
+    out[25, 20] = -t41
     out[25, 21] = t42
     out[25, 25] = t46
     out[25, 27] = t47
@@ -2260,13 +2243,12 @@ def beta_profile(x, p, out):
     phidot_w11 = phip_w11*y_w11_dot  # (profile)
     t0 = a*f33
     t1 = kappa*t0
-    t2 = -t1
     t3 = (1.0/r0)
     t4 = f33*t3
     t5 = (1.0/V)
     t6 = t0*t5
     t7 = psi_w11_dot*t6
-    Fs_Lx11 = dr_L11*t4 + t2 + t7  # (15a)
+    Fs_Lx11 = dr_L11*t4 - t1 + t7  # (15a)
     t8 = f11*t5
     t9 = phidot_w11*t8
     t10 = -f12*kappa
@@ -2292,7 +2274,7 @@ def beta_profile(x, p, out):
     phip_w12 = T_phi_w1_12  # (profile)
     phidot_w12 = phip_w12*y_w12_dot  # (profile)
     t15 = psi_w12_dot*t6
-    Fs_Lx12 = dr_L12*t4 + t15 + t2  # (15a)
+    Fs_Lx12 = dr_L12*t4 - t1 + t15  # (15a)
     t16 = phidot_w12*t8
     t17 = -f11*psi_w12 + psi_w12_dot*t11 + r0*t16 + t10 + t8*y_w12_dot
     Fs_Ly12 = -dr_L12*t16 + f12*sdelta_L12*t3 - t17  # (15b)
@@ -2313,7 +2295,7 @@ def beta_profile(x, p, out):
     phip_w21 = T_phi_w1_21  # (profile)
     phidot_w21 = phip_w21*y_w21_dot  # (profile)
     t18 = psi_w21_dot*t6
-    Fs_Lx21 = dr_L21*t4 + t18 + t2  # (15a)
+    Fs_Lx21 = dr_L21*t4 - t1 + t18  # (15a)
     t19 = phidot_w21*t8
     t20 = -f11*psi_w21 + psi_w21_dot*t11 + r0*t19 + t10 + t8*y_w21_dot
     Fs_Ly21 = -dr_L21*t19 + f12*sdelta_L21*t3 - t20  # (15b)
@@ -2334,7 +2316,7 @@ def beta_profile(x, p, out):
     phip_w22 = T_phi_w1_22  # (profile)
     phidot_w22 = phip_w22*y_w22_dot  # (profile)
     t21 = psi_w22_dot*t6
-    Fs_Lx22 = dr_L22*t4 + t2 + t21  # (15a)
+    Fs_Lx22 = dr_L22*t4 - t1 + t21  # (15a)
     t22 = phidot_w22*t8
     t23 = -f11*psi_w22 + psi_w22_dot*t11 + r0*t22 + t10 + t8*y_w22_dot
     Fs_Ly22 = -dr_L22*t22 + f12*sdelta_L22*t3 - t23  # (15b)
@@ -2343,7 +2325,7 @@ def beta_profile(x, p, out):
     Fn_L22 = math.sqrt((Fs_Lx22*Fs_Lx22) + (Fs_Ly22*Fs_Ly22))  # (19)
     Fn_R22 = math.sqrt((Fs_Rx22*Fs_Rx22) + (Fs_Ry22*Fs_Ry22))  # (19)
     beta_22 = Fn_L22*t14 + Fn_R22*t14  # (18)
-    # outputs (202 operations)
+    # outputs (201 operations)
     out[0] = beta_11
     out[1] = beta_12
     out[2] = beta_21
@@ -2384,9 +2366,8 @@ def creep_norms_profile(x, p, out):
     phidot_w11 = phip_w11*y_w11_dot  # (profile)
     t0 = a*psi_w11_dot
     t1 = V*a*kappa
-    t2 = -t1
     t3 = V/r0
-    vx_L11 = -dr_L11*t3 - t0 - t2  # (polach)
+    vx_L11 = -dr_L11*t3 - t0 + t1  # (polach)
     t4 = -V*psi_w11 + phidot_w11*r0 + y_w11_dot
     vy_L11 = dr_L11*phidot_w11 + t4  # (polach)
     w_L11 = math.sqrt((vx_L11*vx_L11) + (vy_L11*vy_L11))  # (polach)
@@ -2401,7 +2382,7 @@ def creep_norms_profile(x, p, out):
     phip_w12 = T_phi_w1_12  # (profile)
     phidot_w12 = phip_w12*y_w12_dot  # (profile)
     t5 = a*psi_w12_dot
-    vx_L12 = -dr_L12*t3 - t2 - t5  # (polach)
+    vx_L12 = -dr_L12*t3 + t1 - t5  # (polach)
     t6 = -V*psi_w12 + phidot_w12*r0 + y_w12_dot
     vy_L12 = dr_L12*phidot_w12 + t6  # (polach)
     w_L12 = math.sqrt((vx_L12*vx_L12) + (vy_L12*vy_L12))  # (polach)
@@ -2416,7 +2397,7 @@ def creep_norms_profile(x, p, out):
     phip_w21 = T_phi_w1_21  # (profile)
     phidot_w21 = phip_w21*y_w21_dot  # (profile)
     t7 = a*psi_w21_dot
-    vx_L21 = -dr_L21*t3 - t2 - t7  # (polach)
+    vx_L21 = -dr_L21*t3 + t1 - t7  # (polach)
     t8 = -V*psi_w21 + phidot_w21*r0 + y_w21_dot
     vy_L21 = dr_L21*phidot_w21 + t8  # (polach)
     w_L21 = math.sqrt((vx_L21*vx_L21) + (vy_L21*vy_L21))  # (polach)
@@ -2431,14 +2412,14 @@ def creep_norms_profile(x, p, out):
     phip_w22 = T_phi_w1_22  # (profile)
     phidot_w22 = phip_w22*y_w22_dot  # (profile)
     t9 = a*psi_w22_dot
-    vx_L22 = -dr_L22*t3 - t2 - t9  # (polach)
+    vx_L22 = -dr_L22*t3 + t1 - t9  # (polach)
     t10 = -V*psi_w22 + phidot_w22*r0 + y_w22_dot
     vy_L22 = dr_L22*phidot_w22 + t10  # (polach)
     w_L22 = math.sqrt((vx_L22*vx_L22) + (vy_L22*vy_L22))  # (polach)
     vx_R22 = -dr_R22*t3 - t1 + t9  # (polach)
     vy_R22 = dr_R22*phidot_w22 + t10  # (polach)
     w_R22 = math.sqrt((vx_R22*vx_R22) + (vy_R22*vy_R22))  # (polach)
-    # outputs (124 operations)
+    # outputs (119 operations)
     out[0] = w_L11
     out[1] = w_R11
     out[2] = w_L12
@@ -2565,7 +2546,6 @@ def dfdp_profile(x, p, out):
     t33 = W*t21
     t34 = -kappa*t15*t33/(g*g)
     t35 = t17*t33
-    t36 = -t33
     t37 = 2.0*V*kappa
     t38 = t16*t33*t37
     t39 = Iwz**(-2.0)
@@ -2649,7 +2629,6 @@ def dfdp_profile(x, p, out):
     t117 = 2.0*psi_c_dot
     t118 = Lc*t117 + 2.0*y_c_dot
     t119 = t100*(mt*t101 - mt*t18)
-    t120 = -g
     t121 = Itz**(-2.0)
     t122 = 4.0*t40
     t123 = (L1*L1)
@@ -2682,10 +2661,8 @@ def dfdp_profile(x, p, out):
     t150 = 4.0*(Lc*Lc)
     t151 = psi_c_dot*t150
     t152 = psi_c*t150
-    t153 = -t148
-    t154 = t109*t153
-    t155 = -t149
-    t156 = t106*t155
+    t154 = -t109*t148
+    t156 = -t106*t149
     t157 = 2.0*psi_c_dot - psi_t1_dot - psi_t2_dot
     t158 = 2.0*psi_c - psi_t1 - psi_t2
     t159 = (1.0/Icz)
@@ -2693,7 +2670,7 @@ def dfdp_profile(x, p, out):
     t161 = t157*t159
     t162 = 8.0*Lc
     t163 = 2.0*Lc
-    # outputs (647 operations)
+    # outputs (650 operations)
     out[:, :] = 0.0
     out[14, 0] = 2.0*Cpy*t0*y_w11_dot + 2.0*Kpy*t0*y_w11 - t13 - t20 - t3 - t6
     out[14, 17] = t23
@@ -2703,7 +2680,7 @@ def dfdp_profile(x, p, out):
     out[14, 40] = t32
     out[14, 46] = t34
     out[14, 47] = t35
-    out[14, 48] = t36
+    out[14, 48] = -t33
     out[14, 49] = t38
     out[15, 5] = 2.0*Cpx*psi_w11_dot*t39*t40 + 2.0*Kpx*psi_w11*t39*t40 - t45
     out[15, 14] = -t46*t49 - t46*t51 + t53
@@ -2717,7 +2694,7 @@ def dfdp_profile(x, p, out):
     out[16, 40] = t32
     out[16, 46] = t34
     out[16, 47] = t35
-    out[16, 48] = t36
+    out[16, 48] = -t33
     out[16, 49] = t38
     out[17, 5] = 2.0*Cpx*psi_w12_dot*t39*t40 + 2.0*Kpx*psi_w12*t39*t40 - t45
     out[17, 14] = -t46*t64 - t46*t65 + t53
@@ -2731,7 +2708,7 @@ def dfdp_profile(x, p, out):
     out[18, 40] = t32
     out[18, 46] = t34
     out[18, 47] = t35
-    out[18, 48] = t36
+    out[18, 48] = -t33
     out[18, 49] = t38
     out[19, 5] = 2.0*Cpx*psi_w21_dot*t39*t40 + 2.0*Kpx*psi_w21*t39*t40 - t84
     out[19, 14] = -t46*t85 - t46*t86 + t87
@@ -2745,7 +2722,7 @@ def dfdp_profile(x, p, out):
     out[20, 40] = t32
     out[20, 46] = t34
     out[20, 47] = t35
-    out[20, 48] = t36
+    out[20, 48] = -t33
     out[20, 49] = t38
     out[21, 5] = 2.0*Cpx*psi_w22_dot*t39*t40 + 2.0*Kpx*psi_w22*t39*t40 - t84
     out[21, 14] = -t46*t96 - t46*t97 + t87
@@ -2759,7 +2736,7 @@ def dfdp_profile(x, p, out):
     out[22, 32] = t100*(-t1 + t118)
     out[22, 46] = t119
     out[22, 47] = t15
-    out[22, 48] = t120
+    out[22, 48] = -g
     out[22, 49] = t37
     out[23, 7] = -t121*(Cpx*t58 + Cpx*t67 + Cpy*L2*t29 + Kpx*t56 + Kpx*t66 + Kpy*L1*t26 - L1*t62 - L2*t60 + psi_t1*t127 + psi_t1_dot*t132 + t135)
     out[23, 14] = t136*(-psi_t1*t138 - t137*t41 + t49 + t51 + t64 + t65)
@@ -2781,7 +2758,7 @@ def dfdp_profile(x, p, out):
     out[24, 32] = t100*(t118 - t68)
     out[24, 46] = t119
     out[24, 47] = t15
-    out[24, 48] = t120
+    out[24, 48] = -g
     out[24, 49] = t37
     out[25, 7] = -t121*(Cpx*t91 + Cpx*t99 + Cpy*L2*t81 + Kpx*t89 + Kpx*t98 + Kpy*L1*t79 - L1*t95 - L2*t93 + psi_t2*t127 + psi_t2_dot*t132 + t135)
     out[25, 14] = t136*(-psi_t2*t138 - t137*t83 + t85 + t86 + t96 + t97)
@@ -2800,16 +2777,16 @@ def dfdp_profile(x, p, out):
     out[26, 32] = t147*(t1 + t68 - 4.0*y_c_dot)
     out[26, 46] = t147*(mc*t101 - mc*t18)
     out[26, 47] = t15
-    out[26, 48] = t120
+    out[26, 48] = -g
     out[26, 49] = t37
     out[27, 10] = -(-Csy*t151 - Ksy*t152 - Lc*t154 - Lc*t156 - t126*t158 - t131*t157)/(Icz*Icz)
     out[27, 15] = -t139*t160
     out[27, 16] = -t141*t161
     out[27, 19] = t159*(-Csy*psi_c_dot*t162 - Ksy*psi_c*t162 - t154 - t156)
     out[27, 28] = -t125*t160
-    out[27, 29] = t159*(-t152 - t155*t163)
+    out[27, 29] = t159*(t149*t163 - t152)
     out[27, 31] = -t130*t161
-    out[27, 32] = t159*(-t151 - t153*t163)
+    out[27, 32] = t159*(t148*t163 - t151)
     # the contact part of each wheelset
     for k in range(WHEELSETS.shape[0]):
         _wheelset_dfdp_profile(x, p, out, WHEELSETS[k, 0], WHEELSETS[k, 1], WHEELSETS[k, 2], WHEELSETS[k, 3])

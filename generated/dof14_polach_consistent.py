@@ -61,7 +61,7 @@ the first one's renamed (checked when they are generated), so one function serve
 all, and every model of this creep law: they are imported from
 generated.wheelset_polach (tread and flange) and generated.wheelset_polach_consistent_profile (profile).
 
-Operation counts (the kernel's own code and one call of its wheelset function): residual 813, jacobian 577, beta 151, creep_norms 124, B 553, C 1132, dfdp 2569, djvdp 3458 (138 nonzero Jacobian entries); profile law: residual 689, jacobian 623, beta 202, creep_norms 124, B 820, C 1982, dfdp 1975, djvdp 3123 (138).
+Operation counts (the kernel's own code and one call of its wheelset function): residual 813, jacobian 528, beta 151, creep_norms 124, B 549, C 1124, dfdp 2587, djvdp 3325 (138 nonzero Jacobian entries); profile law: residual 689, jacobian 589, beta 201, creep_norms 119, B 821, C 1986, dfdp 2003, djvdp 3031 (138).
 
 State x (28):
     x[0] = y_w11
@@ -199,7 +199,7 @@ CONTACTS = ("tread", "flange", "profile",)
 #: an array (an int64 at run time): with a literal index numba would compile the kernel
 #: again for each law
 LAW_INDEX = np.arange(2, dtype=np.int64)
-SOURCE_HASH = "7409efd787a70aa25f1cf938cf028ecabfe459403e35645a299c3c9abc914f1a"
+SOURCE_HASH = "2a90d7b79e9397eb272a888a8d05ca55d2ccc2a1ff81e35c20a99e4c668b51de"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",
@@ -595,8 +595,7 @@ def _jacobian(x, p, law, out):
     t12 = Cpy*t1
     t13 = -Cpz*t7 - t12
     t14 = L2*t12
-    t15 = -t14
-    t16 = L1*t12 + t15
+    t16 = L1*t12 - t14
     t17 = (1.0/Iwz)
     t18 = 2.0*t6
     t19 = Kpx*t18
@@ -616,10 +615,7 @@ def _jacobian(x, p, law, out):
     t33 = t17*t30 + t17*t32
     t34 = 4.0*Cpy*L1*L2*t17 - t17*t22*t29 - t33
     t35 = t24 - t26
-    t36 = -t35
     t37 = -L2*t24 + t33
-    t38 = -t11
-    t39 = -t16
     t40 = -t27 - t35
     t41 = (1.0/mt)
     t42 = 2.0*t41
@@ -641,7 +637,6 @@ def _jacobian(x, p, law, out):
     t58 = (1.0/Itz)
     t59 = 2.0*Kpy*L1*t58
     t60 = t19*t58
-    t61 = -t59
     t62 = 4.0*t6
     t63 = Ksx*(b2*b2)
     t64 = 2.0*t63
@@ -649,7 +644,6 @@ def _jacobian(x, p, law, out):
     t66 = t58*t64
     t67 = t25*t58
     t68 = t58*(-L2*t23 + t30 + t32)
-    t69 = -t67
     t70 = Csx*(b3*b3)
     t71 = 2.0*t70
     t72 = t58*(-Cpx*t62 - t31*t53 - t71)
@@ -665,7 +659,7 @@ def _jacobian(x, p, law, out):
     t82 = 4.0*(Lc*Lc)
     t83 = t54*t79
     t84 = t71*t78
-    # outputs (180 operations)
+    # outputs (186 operations)
     out[:, :] = 0.0
     out[0, 14] = 1.0
     out[1, 15] = 1.0
@@ -692,15 +686,15 @@ def _jacobian(x, p, law, out):
     out[15, 9] = t20
     out[15, 14] = t28
     out[15, 15] = t34
-    out[15, 22] = t36
+    out[15, 22] = -t35
     out[15, 23] = t37
     out[16, 2] = t10
     out[16, 8] = t2
-    out[16, 9] = t38
+    out[16, 9] = -t11
     out[16, 16] = t13
-    out[16, 17] = t39
+    out[16, 17] = -t16
     out[16, 22] = t12
-    out[16, 23] = t15
+    out[16, 23] = -t14
     out[17, 3] = t21
     out[17, 9] = t20
     out[17, 16] = t40
@@ -718,15 +712,15 @@ def _jacobian(x, p, law, out):
     out[19, 11] = t20
     out[19, 18] = t28
     out[19, 19] = t34
-    out[19, 24] = t36
+    out[19, 24] = -t35
     out[19, 25] = t37
     out[20, 6] = t10
     out[20, 10] = t2
-    out[20, 11] = t38
+    out[20, 11] = -t11
     out[20, 20] = t13
-    out[20, 21] = t39
+    out[20, 21] = -t16
     out[20, 24] = t12
-    out[20, 25] = t15
+    out[20, 25] = -t14
     out[21, 7] = t21
     out[21, 11] = t20
     out[21, 20] = t40
@@ -747,13 +741,13 @@ def _jacobian(x, p, law, out):
     out[22, 27] = t57
     out[23, 0] = t59
     out[23, 1] = t60
-    out[23, 2] = t61
+    out[23, 2] = -t59
     out[23, 3] = t60
     out[23, 9] = t65
     out[23, 13] = t66
     out[23, 14] = t67
     out[23, 15] = t68
-    out[23, 16] = t69
+    out[23, 16] = -t67
     out[23, 17] = t68
     out[23, 23] = t72
     out[23, 27] = t73
@@ -771,13 +765,13 @@ def _jacobian(x, p, law, out):
     out[24, 27] = -t57
     out[25, 4] = t59
     out[25, 5] = t60
-    out[25, 6] = t61
+    out[25, 6] = -t59
     out[25, 7] = t60
     out[25, 11] = t65
     out[25, 13] = t66
     out[25, 18] = t67
     out[25, 19] = t68
-    out[25, 20] = t69
+    out[25, 20] = -t67
     out[25, 21] = t68
     out[25, 25] = t72
     out[25, 27] = t73
@@ -1221,7 +1215,6 @@ def _dfdp(x, p, law, out):
     t146 = L2*t90
     t147 = t146*t8
     t148 = t111*t131
-    t149 = -t141
     t150 = -4.0*Cpy*L2*psi_t1_dot*t90 + t144*t8
     t151 = t100*t90
     t152 = psi_t1*t151
@@ -1328,7 +1321,6 @@ def _dfdp(x, p, law, out):
     t253 = t144*t252
     t254 = t146*t208
     t255 = t146*t252
-    t256 = -t250
     t257 = -4.0*Cpy*L2*psi_t2_dot*t90 + t144*t208
     t258 = psi_t2*t151
     t259 = psi_t2_dot*t151
@@ -1397,7 +1389,6 @@ def _dfdp(x, p, law, out):
     t322 = Lc*t309
     t323 = Lc*t306
     t324 = t299*(mt*t300 - mt*t32)
-    t325 = -g
     t326 = Itz**(-2.0)
     t327 = (b3*b3)
     t328 = 2.0*t327
@@ -1481,7 +1472,7 @@ def _dfdp(x, p, law, out):
     out[15, 13] = W*a*kappa*phise*psi_w11*t29*t30*t90 + W*a*psi_w11*t90 - psi_w11*t129 - t130*t95
     out[15, 14] = -t131*t132 - t134*t90 + t140
     out[15, 17] = -t141 + t142 - t145 - t147 + t148
-    out[15, 18] = -t142 + t145 - t148 - t149 - t150
+    out[15, 18] = t141 - t142 + t145 - t148 - t150
     out[15, 22] = -t106*t90 + t152
     out[15, 25] = -t101*t90 + t153
     out[15, 26] = 4.0*L1*L2*psi_w11_dot*t90 + 2.0*L1*t90*y_w11_dot - L2*t1*t90 - psi_w11_dot*t157*t90 - t131*t156 + t154 - t155 - t159
@@ -1512,7 +1503,7 @@ def _dfdp(x, p, law, out):
     out[17, 12] = t117*t191 - t127*t183 + t128*t185 + t191
     out[17, 13] = W*a*kappa*phise*psi_w12*t29*t30*t90 + W*a*psi_w12*t90 - psi_w12*t129 - t130*t185
     out[17, 14] = t140 - t192*t90 - t193*t90
-    out[17, 17] = -t147 - t149 - t194 - t196 + t197
+    out[17, 17] = t141 - t147 - t194 - t196 + t197
     out[17, 18] = -t141 - t150 + t194 + t196 - t197
     out[17, 22] = t152 - t188*t90
     out[17, 25] = t153 - t187*t90
@@ -1545,7 +1536,7 @@ def _dfdp(x, p, law, out):
     out[19, 13] = W*a*kappa*phise*psi_w21*t29*t30*t90 + W*a*psi_w21*t90 - psi_w21*t129 - t130*t235
     out[19, 14] = -t245*t90 - t246*t90 + t249
     out[19, 17] = -t250 + t251 - t253 - t254 + t255
-    out[19, 18] = -t251 + t253 - t255 - t256 - t257
+    out[19, 18] = t250 - t251 + t253 - t255 - t257
     out[19, 22] = -t239*t90 + t258
     out[19, 25] = -t237*t90 + t259
     out[19, 26] = 4.0*L1*L2*psi_w21_dot*t90 + 2.0*L1*t90*y_w21_dot - L2*t202*t90 - psi_w21_dot*t157*t90 - psi_w21_dot*t198 + t260 - t261 - t262
@@ -1576,7 +1567,7 @@ def _dfdp(x, p, law, out):
     out[21, 12] = t117*t290 - t127*t282 + t128*t284 + t290
     out[21, 13] = W*a*kappa*phise*psi_w22*t29*t30*t90 + W*a*psi_w22*t90 - psi_w22*t129 - t130*t284
     out[21, 14] = t249 - t291*t90 - t292*t90
-    out[21, 17] = -t254 - t256 - t293 - t295 + t296
+    out[21, 17] = t250 - t254 - t293 - t295 + t296
     out[21, 18] = -t250 - t257 + t293 + t295 - t296
     out[21, 22] = t258 - t287*t90
     out[21, 25] = t259 - t286*t90
@@ -1596,7 +1587,7 @@ def _dfdp(x, p, law, out):
     out[22, 32] = t299*(t317 + t323 - t34)
     out[22, 46] = t324
     out[22, 47] = t29
-    out[22, 48] = t325
+    out[22, 48] = -g
     out[22, 49] = t86
     out[23, 7] = -t326*(2.0*Cpx*psi_w11_dot*t21 + 2.0*Cpx*psi_w12_dot*t21 - Cpx*t335 + 2.0*Cpy*L2*y_w11_dot + 2.0*Cpy*psi_w11_dot*t105 + 2.0*Cpy*psi_w12_dot*t105 - Cpy*t336 + 2.0*Kpx*psi_w11*t21 + 2.0*Kpx*psi_w12*t21 - Kpx*t337 + 2.0*Kpy*L1*y_w11 - Kpy*t338 - L1*t169 - L1*t171 - L2*t7 - t186 - t330 - t334 - t339)
     out[23, 14] = t340*(-psi_t1*t342 + psi_w11_dot*t132 - t118*t341 + t134 + t192 + t193)
@@ -1620,7 +1611,7 @@ def _dfdp(x, p, law, out):
     out[24, 32] = t299*(-t214 - t323 + 2.0*y_c_dot)
     out[24, 46] = t324
     out[24, 47] = t29
-    out[24, 48] = t325
+    out[24, 48] = -g
     out[24, 49] = t86
     out[25, 7] = -t326*(2.0*Cpx*psi_w21_dot*t21 + 2.0*Cpx*psi_w22_dot*t21 - Cpx*t366 + 2.0*Cpy*L2*y_w21_dot + 2.0*Cpy*psi_w21_dot*t105 + 2.0*Cpy*psi_w22_dot*t105 - Cpy*t367 + 2.0*Kpx*psi_w21*t21 + 2.0*Kpx*psi_w22*t21 - Kpx*t368 + 2.0*Kpy*L1*y_w21 - Kpy*t369 - L1*t268 - L1*t270 - L2*t207 - t285 - t339 - t363 - t365)
     out[25, 14] = t340*(-psi_t2*t342 - t242*t341 + t245 + t246 + t291 + t292)
@@ -1639,7 +1630,7 @@ def _dfdp(x, p, law, out):
     out[26, 32] = t372*(t214 + t34 - t373)
     out[26, 46] = t372*(mc*t300 - mc*t32)
     out[26, 47] = t29
-    out[26, 48] = t325
+    out[26, 48] = -g
     out[26, 49] = t86
     out[27, 10] = -(-Csx*t376 + 2.0*Csy*Lc*y_t1_dot - Csy*t378 - Ksx*t379 + 2.0*Ksy*Lc*y_t1 - Ksy*t380 - Lc*t357 - Lc*t358 + t330 + t334 + t363 + t365)/(Icz*Icz)
     out[27, 15] = t381*(-t344*t382 + t346 + t370)
@@ -1743,7 +1734,6 @@ def _djvdp(x, p, law, v, out):
     t22 = 2.0*L1
     t23 = Cpy*t22
     t24 = -2.0*Cpy*L2*t0 + t0*t23
-    t25 = -t24
     t26 = t18*v22
     t27 = t2*v8
     t28 = 2.0*L2
@@ -1845,7 +1835,6 @@ def _djvdp(x, p, law, v, out):
     t124 = -4.0*Cpx*b1*t75*v23 - 4.0*Kpx*b1*t75*v9
     t125 = -4.0*Cpy*L2*t75
     t126 = L1*t75*t95 + t125
-    t127 = -t126
     t128 = t28*t75
     t129 = Cpy*t128
     t130 = t129*v23
@@ -1860,7 +1849,6 @@ def _djvdp(x, p, law, v, out):
     t139 = -2.0*t7*t75*v9
     t140 = -2.0*t7*t75*v23
     t141 = -t128 + t135
-    t142 = -t141
     t143 = t75*t99
     t144 = -L2*t135 + t143
     t145 = t144*v23
@@ -1878,10 +1866,8 @@ def _djvdp(x, p, law, v, out):
     t157 = t52*v17
     t158 = t51*v2
     t159 = t51*v16
-    t160 = -t64
     t161 = t75*v16
     t162 = t103 + t91
-    t163 = -t103
     t164 = t106*t161
     t165 = t114*t161
     t166 = t119*t120
@@ -2014,9 +2000,9 @@ def _djvdp(x, p, law, v, out):
     t293 = 2.0*t286
     t294 = t285*t286
     t295 = t232*t293
-    # outputs (1252 operations)
+    # outputs (1251 operations)
     out[:, :] = 0.0
-    out[14, 0] = t17*v0 + t21*v14 + t25*v15 - t26 - t27 - t33
+    out[14, 0] = t17*v0 + t21*v14 - t24*v15 - t26 - t27 - t33
     out[14, 12] = t36*v14 + t41*v0
     out[14, 13] = -t42*t45 + t48*v0
     out[14, 14] = -t42*t49 - t50*v0
@@ -2038,11 +2024,11 @@ def _djvdp(x, p, law, v, out):
     out[15, 12] = t107*t109 + t113*v1
     out[15, 13] = -V*t115 + t118*v1
     out[15, 14] = -t119*t121 - t123*v1 - t124
-    out[15, 17] = t127*v15 - t130 - t134
+    out[15, 17] = -t126*v15 - t130 - t134
     out[15, 18] = t126*v15 + t134 + t137
     out[15, 22] = -t138*v1 - t139
     out[15, 25] = -t138*v15 - t140
-    out[15, 26] = t141*v14 + t142*v22 + t145 + t146*v15
+    out[15, 26] = t141*v14 - t141*v22 + t145 + t146*v15
     out[15, 40] = t147*v1
     out[15, 46] = -t148*v1
     out[15, 47] = t151*v1
@@ -2056,7 +2042,7 @@ def _djvdp(x, p, law, v, out):
     out[16, 18] = t157 + t56
     out[16, 23] = -t158 + 2.0*t34*v8 - t59
     out[16, 24] = -t158*t60
-    out[16, 26] = -t159 + t160*v17 + 2.0*t34*v22 - t63
+    out[16, 26] = -t159 + 2.0*t34*v22 - t63 - t64*v17
     out[16, 27] = -t159*t60
     out[16, 40] = t66*v2
     out[16, 46] = t68*v2
@@ -2065,22 +2051,22 @@ def _djvdp(x, p, law, v, out):
     out[16, 49] = t74*v2
     out[17, 0] = -t78*v3
     out[17, 4] = -t161*t80
-    out[17, 5] = t102*v17 + t105 + t162*v16 + t163*v22 + t88*v3
+    out[17, 5] = t102*v17 - t103*v22 + t105 + t162*v16 + t88*v3
     out[17, 11] = t108*t164
     out[17, 12] = t109*t164 + t113*v3
     out[17, 13] = -V*t165 + t118*v3
     out[17, 14] = -t123*v3 - t124 - t166*v17
-    out[17, 17] = t127*v17 - t130 - t167
+    out[17, 17] = -t126*v17 - t130 - t167
     out[17, 18] = t126*v17 + t137 + t167
     out[17, 22] = -t138*v3 - t139
     out[17, 25] = -t138*v17 - t140
-    out[17, 26] = t141*v22 + t142*v16 + t145 + t146*v17
+    out[17, 26] = -t141*v16 + t141*v22 + t145 + t146*v17
     out[17, 40] = t147*v3
     out[17, 46] = -t148*v3
     out[17, 47] = t151*v3
     out[17, 48] = t153*v3
     out[17, 49] = -lam*t165 + t155*v3
-    out[18, 0] = -t168 - t169 + t17*v4 - t170 + t21*v18 + t25*v19
+    out[18, 0] = -t168 - t169 + t17*v4 - t170 + t21*v18 - t24*v19
     out[18, 12] = t36*v18 + t41*v4
     out[18, 13] = -t171*t45 + t48*v4
     out[18, 14] = -t171*t49 - t50*v4
@@ -2102,11 +2088,11 @@ def _djvdp(x, p, law, v, out):
     out[19, 12] = t109*t181 + t113*v5
     out[19, 13] = -V*t182 + t118*v5
     out[19, 14] = -t123*v5 - t166*v19 - t183
-    out[19, 17] = t127*v19 - t184 - t186
+    out[19, 17] = -t126*v19 - t184 - t186
     out[19, 18] = t126*v19 + t186 + t187
     out[19, 22] = -t138*v5 + t188
     out[19, 25] = -t138*v19 - t189
-    out[19, 26] = t141*v18 + t142*v24 + t146*v19 + t190
+    out[19, 26] = t141*v18 - t141*v24 + t146*v19 + t190
     out[19, 40] = t147*v5
     out[19, 46] = -t148*v5
     out[19, 47] = t151*v5
@@ -2120,7 +2106,7 @@ def _djvdp(x, p, law, v, out):
     out[20, 18] = t174 + t192
     out[20, 23] = -t176 - t193 + 2.0*t34*v10
     out[20, 24] = -t193*t60
-    out[20, 26] = t160*v21 - t178 - t194 + 2.0*t34*v24
+    out[20, 26] = -t178 - t194 + 2.0*t34*v24 - t64*v21
     out[20, 27] = -t194*t60
     out[20, 40] = t66*v6
     out[20, 46] = t68*v6
@@ -2129,16 +2115,16 @@ def _djvdp(x, p, law, v, out):
     out[20, 49] = t74*v6
     out[21, 0] = -t78*v7
     out[21, 4] = -t195*t80
-    out[21, 5] = t102*v21 + t162*v20 + t163*v24 + t180 + t88*v7
+    out[21, 5] = t102*v21 - t103*v24 + t162*v20 + t180 + t88*v7
     out[21, 11] = t108*t196
     out[21, 12] = t109*t196 + t113*v7
     out[21, 13] = -V*t197 + t118*v7
     out[21, 14] = -t123*v7 - t166*v21 - t183
-    out[21, 17] = t127*v21 - t184 - t198
+    out[21, 17] = -t126*v21 - t184 - t198
     out[21, 18] = t126*v21 + t187 + t198
     out[21, 22] = -t138*v7 + t188
     out[21, 25] = -t138*v21 - t189
-    out[21, 26] = t141*v24 + t142*v20 + t146*v21 + t190
+    out[21, 26] = -t141*v20 + t141*v24 + t146*v21 + t190
     out[21, 40] = t147*v7
     out[21, 46] = -t148*v7
     out[21, 47] = t151*v7
@@ -2402,19 +2388,15 @@ def jacobian_profile(x, p, out):
     # common subexpressions
     t0 = 2.0/mw
     t1 = Kpy*t0
-    t2 = -t1
     t3 = L1*t1
     t4 = Cpy*t0
-    t5 = -t4
     t6 = L2*t4
-    t7 = -t6
-    t8 = L1*t4 + t7
+    t8 = L1*t4 - t6
     t9 = (1.0/Iwz)
     t10 = (b1*b1)
     t11 = 2.0*t10
     t12 = Kpx*t11
     t13 = t12*t9
-    t14 = -t13
     t15 = 2.0*Cpy
     t16 = L1*t15
     t17 = t16*t9
@@ -2426,10 +2408,7 @@ def jacobian_profile(x, p, out):
     t23 = t15*t22
     t24 = t21*t9 + t23*t9
     t25 = 4.0*Cpy*L1*L2*t9 - t15*t20*t9 - t24
-    t26 = -t19
     t27 = -L2*t17 + t24
-    t28 = -t3
-    t29 = -t8
     t30 = (1.0/mt)
     t31 = 2.0*t30
     t32 = Kpy*t31
@@ -2450,7 +2429,6 @@ def jacobian_profile(x, p, out):
     t47 = (1.0/Itz)
     t48 = 2.0*Kpy*L1*t47
     t49 = t12*t47
-    t50 = -t48
     t51 = 4.0*t10
     t52 = Ksx*(b2*b2)
     t53 = 2.0*t52
@@ -2458,7 +2436,6 @@ def jacobian_profile(x, p, out):
     t55 = t47*t53
     t56 = t18*t47
     t57 = t47*(-L2*t16 + t21 + t23)
-    t58 = -t56
     t59 = Csx*(b3*b3)
     t60 = 2.0*t59
     t61 = t47*(-Cpx*t51 - t22*t42 - t60)
@@ -2474,7 +2451,7 @@ def jacobian_profile(x, p, out):
     t71 = 4.0*(Lc*Lc)
     t72 = t43*t68
     t73 = t60*t67
-    # outputs (129 operations)
+    # outputs (146 operations)
     out[:, :] = 0.0
     out[0, 14] = 1.0
     out[1, 15] = 1.0
@@ -2490,55 +2467,55 @@ def jacobian_profile(x, p, out):
     out[11, 25] = 1.0
     out[12, 26] = 1.0
     out[13, 27] = 1.0
-    out[14, 0] = t2
+    out[14, 0] = -t1
     out[14, 8] = t1
     out[14, 9] = t3
-    out[14, 14] = t5
+    out[14, 14] = -t4
     out[14, 15] = t8
     out[14, 22] = t4
     out[14, 23] = t6
-    out[15, 1] = t14
+    out[15, 1] = -t13
     out[15, 9] = t13
     out[15, 14] = t19
     out[15, 15] = t25
-    out[15, 22] = t26
+    out[15, 22] = -t19
     out[15, 23] = t27
-    out[16, 2] = t2
+    out[16, 2] = -t1
     out[16, 8] = t1
-    out[16, 9] = t28
-    out[16, 16] = t5
-    out[16, 17] = t29
+    out[16, 9] = -t3
+    out[16, 16] = -t4
+    out[16, 17] = -t8
     out[16, 22] = t4
-    out[16, 23] = t7
-    out[17, 3] = t14
+    out[16, 23] = -t6
+    out[17, 3] = -t13
     out[17, 9] = t13
-    out[17, 16] = t26
+    out[17, 16] = -t19
     out[17, 17] = t25
     out[17, 22] = t19
     out[17, 23] = t27
-    out[18, 4] = t2
+    out[18, 4] = -t1
     out[18, 10] = t1
     out[18, 11] = t3
-    out[18, 18] = t5
+    out[18, 18] = -t4
     out[18, 19] = t8
     out[18, 24] = t4
     out[18, 25] = t6
-    out[19, 5] = t14
+    out[19, 5] = -t13
     out[19, 11] = t13
     out[19, 18] = t19
     out[19, 19] = t25
-    out[19, 24] = t26
+    out[19, 24] = -t19
     out[19, 25] = t27
-    out[20, 6] = t2
+    out[20, 6] = -t1
     out[20, 10] = t1
-    out[20, 11] = t28
-    out[20, 20] = t5
-    out[20, 21] = t29
+    out[20, 11] = -t3
+    out[20, 20] = -t4
+    out[20, 21] = -t8
     out[20, 24] = t4
-    out[20, 25] = t7
-    out[21, 7] = t14
+    out[20, 25] = -t6
+    out[21, 7] = -t13
     out[21, 11] = t13
-    out[21, 20] = t26
+    out[21, 20] = -t19
     out[21, 21] = t25
     out[21, 24] = t19
     out[21, 25] = t27
@@ -2556,13 +2533,13 @@ def jacobian_profile(x, p, out):
     out[22, 27] = t46
     out[23, 0] = t48
     out[23, 1] = t49
-    out[23, 2] = t50
+    out[23, 2] = -t48
     out[23, 3] = t49
     out[23, 9] = t54
     out[23, 13] = t55
     out[23, 14] = t56
     out[23, 15] = t57
-    out[23, 16] = t58
+    out[23, 16] = -t56
     out[23, 17] = t57
     out[23, 23] = t61
     out[23, 27] = t62
@@ -2580,13 +2557,13 @@ def jacobian_profile(x, p, out):
     out[24, 27] = -t46
     out[25, 4] = t48
     out[25, 5] = t49
-    out[25, 6] = t50
+    out[25, 6] = -t48
     out[25, 7] = t49
     out[25, 11] = t54
     out[25, 13] = t55
     out[25, 18] = t56
     out[25, 19] = t57
-    out[25, 20] = t58
+    out[25, 20] = -t56
     out[25, 21] = t57
     out[25, 25] = t61
     out[25, 27] = t62
@@ -2654,13 +2631,12 @@ def beta_profile(x, p, out):
     phidot_w11 = phip_w11*y_w11_dot  # (profile)
     t0 = a*f33
     t1 = kappa*t0
-    t2 = -t1
     t3 = (1.0/r0)
     t4 = f33*t3
     t5 = (1.0/V)
     t6 = t0*t5
     t7 = psi_w11_dot*t6
-    Fs_Lx11 = dr_L11*t4 + t2 + t7  # (15a)
+    Fs_Lx11 = dr_L11*t4 - t1 + t7  # (15a)
     t8 = f11*t5
     t9 = phidot_w11*t8
     t10 = -f12*kappa
@@ -2686,7 +2662,7 @@ def beta_profile(x, p, out):
     phip_w12 = T_phi_w1_12  # (profile)
     phidot_w12 = phip_w12*y_w12_dot  # (profile)
     t15 = psi_w12_dot*t6
-    Fs_Lx12 = dr_L12*t4 + t15 + t2  # (15a)
+    Fs_Lx12 = dr_L12*t4 - t1 + t15  # (15a)
     t16 = phidot_w12*t8
     t17 = -f11*psi_w12 + psi_w12_dot*t11 + r0*t16 + t10 + t8*y_w12_dot
     Fs_Ly12 = -dr_L12*t16 + f12*sdelta_L12*t3 - t17  # (15b)
@@ -2707,7 +2683,7 @@ def beta_profile(x, p, out):
     phip_w21 = T_phi_w1_21  # (profile)
     phidot_w21 = phip_w21*y_w21_dot  # (profile)
     t18 = psi_w21_dot*t6
-    Fs_Lx21 = dr_L21*t4 + t18 + t2  # (15a)
+    Fs_Lx21 = dr_L21*t4 - t1 + t18  # (15a)
     t19 = phidot_w21*t8
     t20 = -f11*psi_w21 + psi_w21_dot*t11 + r0*t19 + t10 + t8*y_w21_dot
     Fs_Ly21 = -dr_L21*t19 + f12*sdelta_L21*t3 - t20  # (15b)
@@ -2728,7 +2704,7 @@ def beta_profile(x, p, out):
     phip_w22 = T_phi_w1_22  # (profile)
     phidot_w22 = phip_w22*y_w22_dot  # (profile)
     t21 = psi_w22_dot*t6
-    Fs_Lx22 = dr_L22*t4 + t2 + t21  # (15a)
+    Fs_Lx22 = dr_L22*t4 - t1 + t21  # (15a)
     t22 = phidot_w22*t8
     t23 = -f11*psi_w22 + psi_w22_dot*t11 + r0*t22 + t10 + t8*y_w22_dot
     Fs_Ly22 = -dr_L22*t22 + f12*sdelta_L22*t3 - t23  # (15b)
@@ -2737,7 +2713,7 @@ def beta_profile(x, p, out):
     Fn_L22 = math.sqrt((Fs_Lx22*Fs_Lx22) + (Fs_Ly22*Fs_Ly22))  # (19)
     Fn_R22 = math.sqrt((Fs_Rx22*Fs_Rx22) + (Fs_Ry22*Fs_Ry22))  # (19)
     beta_22 = Fn_L22*t14 + Fn_R22*t14  # (18)
-    # outputs (202 operations)
+    # outputs (201 operations)
     out[0] = beta_11
     out[1] = beta_12
     out[2] = beta_21
@@ -2778,9 +2754,8 @@ def creep_norms_profile(x, p, out):
     phidot_w11 = phip_w11*y_w11_dot  # (profile)
     t0 = a*psi_w11_dot
     t1 = V*a*kappa
-    t2 = -t1
     t3 = V/r0
-    vx_L11 = -dr_L11*t3 - t0 - t2  # (polach)
+    vx_L11 = -dr_L11*t3 - t0 + t1  # (polach)
     t4 = -V*psi_w11 + phidot_w11*r0 + y_w11_dot
     vy_L11 = dr_L11*phidot_w11 + t4  # (polach)
     w_L11 = math.sqrt((vx_L11*vx_L11) + (vy_L11*vy_L11))  # (polach)
@@ -2795,7 +2770,7 @@ def creep_norms_profile(x, p, out):
     phip_w12 = T_phi_w1_12  # (profile)
     phidot_w12 = phip_w12*y_w12_dot  # (profile)
     t5 = a*psi_w12_dot
-    vx_L12 = -dr_L12*t3 - t2 - t5  # (polach)
+    vx_L12 = -dr_L12*t3 + t1 - t5  # (polach)
     t6 = -V*psi_w12 + phidot_w12*r0 + y_w12_dot
     vy_L12 = dr_L12*phidot_w12 + t6  # (polach)
     w_L12 = math.sqrt((vx_L12*vx_L12) + (vy_L12*vy_L12))  # (polach)
@@ -2810,7 +2785,7 @@ def creep_norms_profile(x, p, out):
     phip_w21 = T_phi_w1_21  # (profile)
     phidot_w21 = phip_w21*y_w21_dot  # (profile)
     t7 = a*psi_w21_dot
-    vx_L21 = -dr_L21*t3 - t2 - t7  # (polach)
+    vx_L21 = -dr_L21*t3 + t1 - t7  # (polach)
     t8 = -V*psi_w21 + phidot_w21*r0 + y_w21_dot
     vy_L21 = dr_L21*phidot_w21 + t8  # (polach)
     w_L21 = math.sqrt((vx_L21*vx_L21) + (vy_L21*vy_L21))  # (polach)
@@ -2825,14 +2800,14 @@ def creep_norms_profile(x, p, out):
     phip_w22 = T_phi_w1_22  # (profile)
     phidot_w22 = phip_w22*y_w22_dot  # (profile)
     t9 = a*psi_w22_dot
-    vx_L22 = -dr_L22*t3 - t2 - t9  # (polach)
+    vx_L22 = -dr_L22*t3 + t1 - t9  # (polach)
     t10 = -V*psi_w22 + phidot_w22*r0 + y_w22_dot
     vy_L22 = dr_L22*phidot_w22 + t10  # (polach)
     w_L22 = math.sqrt((vx_L22*vx_L22) + (vy_L22*vy_L22))  # (polach)
     vx_R22 = -dr_R22*t3 - t1 + t9  # (polach)
     vy_R22 = dr_R22*phidot_w22 + t10  # (polach)
     w_R22 = math.sqrt((vx_R22*vx_R22) + (vy_R22*vy_R22))  # (polach)
-    # outputs (124 operations)
+    # outputs (119 operations)
     out[0] = w_L11
     out[1] = w_R11
     out[2] = w_L12
@@ -2963,7 +2938,6 @@ def dfdp_profile(x, p, out):
     t37 = W*t22
     t38 = -kappa*t16*t37/(g*g)
     t39 = t18*t37
-    t40 = -t37
     t41 = 2.0*V*kappa
     t42 = t17*t37*t41
     t43 = Cpy*t31
@@ -3007,7 +2981,6 @@ def dfdp_profile(x, p, out):
     t81 = L2*t64
     t82 = t10*t81
     t83 = t57*t65
-    t84 = -t76
     t85 = -4.0*Cpy*L2*psi_t1_dot*t64 + t10*t79
     t86 = t49*t64
     t87 = psi_t1*t86
@@ -3076,7 +3049,6 @@ def dfdp_profile(x, p, out):
     t150 = t149*t79
     t151 = t122*t81
     t152 = t149*t81
-    t153 = -t147
     t154 = -4.0*Cpy*L2*psi_t2_dot*t64 + t122*t79
     t155 = psi_t2*t86
     t156 = psi_t2_dot*t86
@@ -3127,7 +3099,6 @@ def dfdp_profile(x, p, out):
     t201 = Lc*t188
     t202 = Lc*t185
     t203 = t178*(mt*t179 - mt*t19)
-    t204 = -g
     t205 = Itz**(-2.0)
     t206 = (b3*b3)
     t207 = 2.0*t206
@@ -3186,7 +3157,7 @@ def dfdp_profile(x, p, out):
     t260 = (1.0/Icz)
     t261 = 8.0*psi_c
     t262 = 8.0*psi_c_dot
-    # outputs (1081 operations)
+    # outputs (1084 operations)
     out[:, :] = 0.0
     out[14, 0] = 2.0*Cpy*L2*psi_w11_dot*t0 + 2.0*Cpy*t0*y_w11_dot + 2.0*Kpy*t0*y_w11 - t0*t9 - t14 - t21 - t3 - t6
     out[14, 17] = t23 + t26
@@ -3196,12 +3167,12 @@ def dfdp_profile(x, p, out):
     out[14, 40] = t36
     out[14, 46] = t38
     out[14, 47] = t39
-    out[14, 48] = t40
+    out[14, 48] = -t37
     out[14, 49] = t42
     out[15, 5] = Cpx*t44*t50 + Kpx*t44*t55 + L2*t43*t44 - psi_w11_dot*t45*t57 - t43*t45 + t44*t54*t8 - t47 + t51 + t53*t8 + t63
     out[15, 14] = -t64*t69 - t65*t67 + t75
     out[15, 17] = -t76 + t77 - t80 - t82 + t83
-    out[15, 18] = -t77 + t80 - t83 - t84 - t85
+    out[15, 18] = t76 - t77 + t80 - t83 - t85
     out[15, 22] = -t55*t64 + t87
     out[15, 25] = -t50*t64 + t88
     out[15, 26] = 4.0*L1*L2*psi_w11_dot*t64 + 2.0*L1*t64*y_w11_dot - L2*t31*t64 - psi_w11_dot*t64*t92 - t65*t91 + t89 - t90 - t94
@@ -3213,11 +3184,11 @@ def dfdp_profile(x, p, out):
     out[16, 40] = t36
     out[16, 46] = t38
     out[16, 47] = t39
-    out[16, 48] = t40
+    out[16, 48] = -t37
     out[16, 49] = t42
     out[17, 5] = Cpx*t106*t44 + Kpx*t107*t44 - psi_w12_dot*t45*t57 - t105*t44 + t44*t54*t99 + t45*t96 + t47 - t51 + t53*t99 + t63
     out[17, 14] = -t108*t64 - t109*t64 + t75
-    out[17, 17] = -t110 - t112 + t113 - t82 - t84
+    out[17, 17] = -t110 - t112 + t113 + t76 - t82
     out[17, 18] = t110 + t112 - t113 - t76 - t85
     out[17, 22] = -t107*t64 + t87
     out[17, 25] = -t106*t64 + t88
@@ -3230,12 +3201,12 @@ def dfdp_profile(x, p, out):
     out[18, 40] = t36
     out[18, 46] = t38
     out[18, 47] = t39
-    out[18, 48] = t40
+    out[18, 48] = -t37
     out[18, 49] = t42
     out[19, 5] = Cpx*t137*t44 + Kpx*t139*t44 + L2*t135*t44 - psi_w21_dot*t45*t57 + t120*t44*t54 + t120*t53 - t135*t45 - t136 + t138 + t141
     out[19, 14] = -t142*t64 - t143*t64 + t146
     out[19, 17] = -t147 + t148 - t150 - t151 + t152
-    out[19, 18] = -t148 + t150 - t152 - t153 - t154
+    out[19, 18] = t147 - t148 + t150 - t152 - t154
     out[19, 22] = -t139*t64 + t155
     out[19, 25] = -t137*t64 + t156
     out[19, 26] = 4.0*L1*L2*psi_w21_dot*t64 + 2.0*L1*t64*y_w21_dot - L2*t131*t64 - psi_w21_dot*t114 - psi_w21_dot*t64*t92 + t157 - t158 - t159
@@ -3247,11 +3218,11 @@ def dfdp_profile(x, p, out):
     out[20, 40] = t36
     out[20, 46] = t38
     out[20, 47] = t39
-    out[20, 48] = t40
+    out[20, 48] = -t37
     out[20, 49] = t42
     out[21, 5] = Cpx*t170*t44 + Kpx*t171*t44 - psi_w22_dot*t45*t57 + t136 - t138 + t141 + t161*t45 + t164*t44*t54 + t164*t53 - t169*t44
     out[21, 14] = t146 - t172*t64 - t173*t64
-    out[21, 17] = -t151 - t153 - t174 - t176 + t177
+    out[21, 17] = t147 - t151 - t174 - t176 + t177
     out[21, 18] = -t147 - t154 + t174 + t176 - t177
     out[21, 22] = t155 - t171*t64
     out[21, 25] = t156 - t170*t64
@@ -3266,7 +3237,7 @@ def dfdp_profile(x, p, out):
     out[22, 32] = t178*(-t1 + t196 + t202)
     out[22, 46] = t203
     out[22, 47] = t16
-    out[22, 48] = t204
+    out[22, 48] = -g
     out[22, 49] = t41
     out[23, 7] = -t205*(2.0*Cpx*psi_w11_dot*t48 + 2.0*Cpx*psi_w12_dot*t48 - Cpx*t214 + 2.0*Cpy*L2*y_w11_dot + 2.0*Cpy*psi_w11_dot*t54 + 2.0*Cpy*psi_w12_dot*t54 - Cpy*t215 + 2.0*Kpx*psi_w11*t48 + 2.0*Kpx*psi_w12*t48 - Kpx*t216 + 2.0*Kpy*L1*y_w11 - Kpy*t217 - L1*t100 - L1*t98 - L2*t9 - t105 - t209 - t213 - t218)
     out[23, 14] = t219*(-psi_t1*t221 + psi_w11_dot*t67 + t108 + t109 - t220*t58 + t69)
@@ -3290,7 +3261,7 @@ def dfdp_profile(x, p, out):
     out[24, 32] = t178*(-t115 - t202 + 2.0*y_c_dot)
     out[24, 46] = t203
     out[24, 47] = t16
-    out[24, 48] = t204
+    out[24, 48] = -g
     out[24, 49] = t41
     out[25, 7] = -t205*(2.0*Cpx*psi_w21_dot*t48 + 2.0*Cpx*psi_w22_dot*t48 - Cpx*t245 + 2.0*Cpy*L2*y_w21_dot + 2.0*Cpy*psi_w21_dot*t54 + 2.0*Cpy*psi_w22_dot*t54 - Cpy*t246 + 2.0*Kpx*psi_w21*t48 + 2.0*Kpx*psi_w22*t48 - Kpx*t247 + 2.0*Kpy*L1*y_w21 - Kpy*t248 - L1*t163 - L1*t165 - L2*t121 - t169 - t218 - t242 - t244)
     out[25, 14] = t219*(-psi_t2*t221 - t140*t220 + t142 + t143 + t172 + t173)
@@ -3309,7 +3280,7 @@ def dfdp_profile(x, p, out):
     out[26, 32] = t251*(t1 + t115 - t252)
     out[26, 46] = t251*(mc*t179 - mc*t19)
     out[26, 47] = t16
-    out[26, 48] = t204
+    out[26, 48] = -g
     out[26, 49] = t41
     out[27, 10] = -(-Csx*t255 + 2.0*Csy*Lc*y_t1_dot - Csy*t257 - Ksx*t258 + 2.0*Ksy*Lc*y_t1 - Ksy*t259 - Lc*t236 - Lc*t237 + t209 + t213 + t242 + t244)/(Icz*Icz)
     out[27, 15] = t260*(-t223*t261 + t225 + t249)
@@ -3381,7 +3352,6 @@ def djvdp_profile(x, p, v, out):
     t1 = 2.0*L1
     t2 = Cpy*t1
     t3 = -2.0*Cpy*L2*t0 + t0*t2
-    t4 = -t3
     t5 = 2.0*t0
     t6 = Cpy*t5
     t7 = t6*v22
@@ -3407,7 +3377,6 @@ def djvdp_profile(x, p, v, out):
     t27 = t23 - t25
     t28 = Iwz**(-2.0)
     t29 = -2.0*Cpy*L2*t28 + t2*t28
-    t30 = -t29
     t31 = (L1*L1)
     t32 = 2.0*t31
     t33 = 4.0*Cpy
@@ -3432,7 +3401,6 @@ def djvdp_profile(x, p, v, out):
     t52 = -4.0*Cpx*b1*t48*v23 - 4.0*Kpx*b1*t48*v9
     t53 = -4.0*Cpy*L2*t48
     t54 = L1*t33*t48 + t53
-    t55 = -t54
     t56 = t10*t48
     t57 = Cpy*t56
     t58 = t57*v23
@@ -3447,13 +3415,11 @@ def djvdp_profile(x, p, v, out):
     t67 = -2.0*t34*t48*v9
     t68 = -2.0*t34*t48*v23
     t69 = -t56 + t63
-    t70 = -t69
     t71 = t38*t48
     t72 = -L2*t63 + t71
     t73 = t72*v23
     t74 = 4.0*L1*L2*t48 - t32*t48 - t71
     t75 = t18*v17
-    t76 = -t27
     t77 = Kpx*v3
     t78 = t60*v16 - t61
     t79 = t6*v24
@@ -3580,56 +3546,56 @@ def djvdp_profile(x, p, v, out):
     t200 = 2.0*t194
     t201 = t193*t194
     t202 = t133*t200
-    # outputs (961 operations)
+    # outputs (960 operations)
     out[:, :] = 0.0
-    out[14, 0] = 2.0*Cpy*t0*v14 + 2.0*Kpy*t0*v0 - t15 + t4*v15 - t7 - t9
+    out[14, 0] = 2.0*Cpy*t0*v14 + 2.0*Kpy*t0*v0 - t15 - t3*v15 - t7 - t9
     out[14, 17] = t19 + t21
     out[14, 18] = -t19 - t22
     out[14, 23] = -t17*v0 + t17*v8 + t24
     out[14, 26] = -t17*v14 + t17*v22 + t26 + t27*v15
-    out[15, 5] = t29*v22 + t30*v14 + t41*v15 + t43*t44 + t46
+    out[15, 5] = -t29*v14 + t29*v22 + t41*v15 + t43*t44 + t46
     out[15, 14] = -t44*t51 - t50*v15 - t52
-    out[15, 17] = t55*v15 - t58 - t62
+    out[15, 17] = -t54*v15 - t58 - t62
     out[15, 18] = t54*v15 + t62 + t65
     out[15, 22] = -t66*v1 - t67
     out[15, 25] = -t66*v15 - t68
-    out[15, 26] = t69*v14 + t70*v22 + t73 + t74*v15
+    out[15, 26] = t69*v14 - t69*v22 + t73 + t74*v15
     out[16, 0] = t15 + t3*v17 + t6*v16 - t7 + t8*v2 - t9
     out[16, 17] = -t21 - t75
     out[16, 18] = t22 + t75
     out[16, 23] = 2.0*t16*v8 - t17*v2 - t24
-    out[16, 26] = 2.0*t16*v22 - t17*v16 - t26 + t76*v17
-    out[17, 5] = t29*v16 + t30*v22 + t41*v17 + t43*t77 + t46
+    out[16, 26] = 2.0*t16*v22 - t17*v16 - t26 - t27*v17
+    out[17, 5] = t29*v16 - t29*v22 + t41*v17 + t43*t77 + t46
     out[17, 14] = -t50*v17 - t51*t77 - t52
-    out[17, 17] = t55*v17 - t58 - t78
+    out[17, 17] = -t54*v17 - t58 - t78
     out[17, 18] = t54*v17 + t65 + t78
     out[17, 22] = -t66*v3 - t67
     out[17, 25] = -t66*v17 - t68
-    out[17, 26] = t69*v22 + t70*v16 + t73 + t74*v17
-    out[18, 0] = 2.0*Cpy*t0*v18 + 2.0*Kpy*t0*v4 + t4*v19 - t79 - t80 - t81
+    out[17, 26] = -t69*v16 + t69*v22 + t73 + t74*v17
+    out[18, 0] = 2.0*Cpy*t0*v18 + 2.0*Kpy*t0*v4 - t3*v19 - t79 - t80 - t81
     out[18, 17] = t82 + t83
     out[18, 18] = -t82 - t84
     out[18, 23] = t17*v10 - t17*v4 + t85
     out[18, 26] = -t17*v18 + t17*v24 + t27*v19 + t86
-    out[19, 5] = t29*v24 + t30*v18 + t41*v19 + t87*v5 + t88
+    out[19, 5] = -t29*v18 + t29*v24 + t41*v19 + t87*v5 + t88
     out[19, 14] = -t50*v19 - t89*v5 - t90
-    out[19, 17] = t55*v19 - t91 - t93
+    out[19, 17] = -t54*v19 - t91 - t93
     out[19, 18] = t54*v19 + t93 + t94
     out[19, 22] = -t66*v5 + t95
     out[19, 25] = -t66*v19 - t96
-    out[19, 26] = t69*v18 + t70*v24 + t74*v19 + t97
+    out[19, 26] = t69*v18 - t69*v24 + t74*v19 + t97
     out[20, 0] = t3*v21 + t6*v20 - t79 + t8*v6 - t80 + t81
     out[20, 17] = -t83 - t98
     out[20, 18] = t84 + t98
     out[20, 23] = 2.0*t16*v10 - t17*v6 - t85
-    out[20, 26] = 2.0*t16*v24 - t17*v20 + t76*v21 - t86
-    out[21, 5] = t29*v20 + t30*v24 + t41*v21 + t87*v7 + t88
+    out[20, 26] = 2.0*t16*v24 - t17*v20 - t27*v21 - t86
+    out[21, 5] = t29*v20 - t29*v24 + t41*v21 + t87*v7 + t88
     out[21, 14] = -t50*v21 - t89*v7 - t90
-    out[21, 17] = t55*v21 - t91 - t99
+    out[21, 17] = -t54*v21 - t91 - t99
     out[21, 18] = t54*v21 + t94 + t99
     out[21, 22] = -t66*v7 + t95
     out[21, 25] = -t66*v21 - t96
-    out[21, 26] = t69*v24 + t70*v20 + t74*v21 + t97
+    out[21, 26] = -t69*v20 + t69*v24 + t74*v21 + t97
     out[22, 1] = -t102*v15 - t103*v17 - t105*v22 - t108*v8 - t110*v14 - t110*v16 - t111*v0 - t111*v2 - t114 - t117 - t118
     out[22, 17] = -t122
     out[22, 18] = t122

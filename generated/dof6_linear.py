@@ -61,7 +61,7 @@ the first one's renamed (checked when they are generated), so one function serve
 all, and every model of this creep law: they are imported from
 generated.wheelset_linear (tread and flange) and generated.wheelset_linear_profile (profile).
 
-Operation counts (the kernel's own code and one call of its wheelset function): residual 255, jacobian 138, beta 85, creep_norms 77, B 0, C 0, dfdp 881, djvdp 643 (50 nonzero Jacobian entries); profile law: residual 233, jacobian 221, beta 108, creep_norms 100, B 226, C 476, dfdp 616, djvdp 706 (50).
+Operation counts (the kernel's own code and one call of its wheelset function): residual 255, jacobian 138, beta 85, creep_norms 77, B 0, C 0, dfdp 879, djvdp 643 (50 nonzero Jacobian entries); profile law: residual 233, jacobian 217, beta 107, creep_norms 99, B 227, C 480, dfdp 608, djvdp 709 (50).
 
 State x (12):
     x[0] = y_w11
@@ -177,7 +177,7 @@ CONTACTS = ("tread", "flange", "profile",)
 #: an array (an int64 at run time): with a literal index numba would compile the kernel
 #: again for each law
 LAW_INDEX = np.arange(2, dtype=np.int64)
-SOURCE_HASH = "7409efd787a70aa25f1cf938cf028ecabfe459403e35645a299c3c9abc914f1a"
+SOURCE_HASH = "2a90d7b79e9397eb272a888a8d05ca55d2ccc2a1ff81e35c20a99e4c668b51de"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",
@@ -1450,18 +1450,14 @@ def jacobian_profile(x, p, out):
     # common subexpressions
     t0 = 2.0/mw
     t1 = Kpy*t0
-    t2 = -t1
     t3 = L1*t1
     t4 = Cpy*t0
-    t5 = -t4
     t6 = L2*t4
     t7 = (b1*b1)
     t8 = 2.0*t7
     t9 = t8/Iwz
     t10 = Kpx*t9
-    t11 = -t10
     t12 = Cpx*t9
-    t13 = -t12
     t14 = (1.0/mt)
     t15 = 2.0*t14
     t16 = Kpy*t15
@@ -1476,7 +1472,7 @@ def jacobian_profile(x, p, out):
     t25 = 4.0*t7
     t26 = Cpy*L2*t21
     t27 = Cpx*t23
-    # outputs (62 operations)
+    # outputs (66 operations)
     out[:, :] = 0.0
     out[0, 6] = 1.0
     out[1, 7] = 1.0
@@ -1484,25 +1480,25 @@ def jacobian_profile(x, p, out):
     out[3, 9] = 1.0
     out[4, 10] = 1.0
     out[5, 11] = 1.0
-    out[6, 0] = t2
+    out[6, 0] = -t1
     out[6, 4] = t1
     out[6, 5] = t3
-    out[6, 6] = t5
+    out[6, 6] = -t4
     out[6, 10] = t4
     out[6, 11] = t6
-    out[7, 1] = t11
+    out[7, 1] = -t10
     out[7, 5] = t10
-    out[7, 7] = t13
+    out[7, 7] = -t12
     out[7, 11] = t12
-    out[8, 2] = t2
+    out[8, 2] = -t1
     out[8, 4] = t1
     out[8, 5] = -t3
-    out[8, 8] = t5
+    out[8, 8] = -t4
     out[8, 10] = t4
     out[8, 11] = -t6
-    out[9, 3] = t11
+    out[9, 3] = -t10
     out[9, 5] = t10
-    out[9, 9] = t13
+    out[9, 9] = -t12
     out[9, 11] = t12
     out[10, 0] = t16
     out[10, 2] = t16
@@ -1560,13 +1556,12 @@ def beta_profile(x, p, out):
     phidot_w11 = phip_w11*y_w11_dot  # (profile)
     t0 = a*f33
     t1 = kappa*t0
-    t2 = -t1
     t3 = (1.0/r0)
     t4 = f33*t3
     t5 = (1.0/V)
     t6 = t0*t5
     t7 = psi_w11_dot*t6
-    Fs_Lx11 = dr_L11*t4 + t2 + t7  # (15a)
+    Fs_Lx11 = dr_L11*t4 - t1 + t7  # (15a)
     t8 = f11*t5
     t9 = phidot_w11*t8
     t10 = -f12*kappa
@@ -1592,7 +1587,7 @@ def beta_profile(x, p, out):
     phip_w12 = T_phi_w1_12  # (profile)
     phidot_w12 = phip_w12*y_w12_dot  # (profile)
     t15 = psi_w12_dot*t6
-    Fs_Lx12 = dr_L12*t4 + t15 + t2  # (15a)
+    Fs_Lx12 = dr_L12*t4 - t1 + t15  # (15a)
     t16 = phidot_w12*t8
     t17 = -f11*psi_w12 + psi_w12_dot*t11 + r0*t16 + t10 + t8*y_w12_dot
     Fs_Ly12 = -dr_L12*t16 + f12*sdelta_L12*t3 - t17  # (15b)
@@ -1601,7 +1596,7 @@ def beta_profile(x, p, out):
     Fn_L12 = math.sqrt((Fs_Lx12*Fs_Lx12) + (Fs_Ly12*Fs_Ly12))  # (19)
     Fn_R12 = math.sqrt((Fs_Rx12*Fs_Rx12) + (Fs_Ry12*Fs_Ry12))  # (19)
     beta_12 = Fn_L12*t14 + Fn_R12*t14  # (18)
-    # outputs (108 operations)
+    # outputs (107 operations)
     out[0] = beta_11
     out[1] = beta_12
 
@@ -1639,13 +1634,12 @@ def creep_norms_profile(x, p, out):
     phidot_w11 = phip_w11*y_w11_dot  # (profile)
     t0 = a*f33
     t1 = kappa*t0
-    t2 = -t1
     t3 = (1.0/r0)
     t4 = f33*t3
     t5 = (1.0/V)
     t6 = t0*t5
     t7 = psi_w11_dot*t6
-    Fs_Lx11 = dr_L11*t4 + t2 + t7  # (15a)
+    Fs_Lx11 = dr_L11*t4 - t1 + t7  # (15a)
     t8 = f11*t5
     t9 = phidot_w11*t8
     t10 = -f12*kappa
@@ -1669,7 +1663,7 @@ def creep_norms_profile(x, p, out):
     phip_w12 = T_phi_w1_12  # (profile)
     phidot_w12 = phip_w12*y_w12_dot  # (profile)
     t14 = psi_w12_dot*t6
-    Fs_Lx12 = dr_L12*t4 + t14 + t2  # (15a)
+    Fs_Lx12 = dr_L12*t4 - t1 + t14  # (15a)
     t15 = phidot_w12*t8
     t16 = -f11*psi_w12 + psi_w12_dot*t11 + r0*t15 + t10 + t8*y_w12_dot
     Fs_Ly12 = -dr_L12*t15 + f12*sdelta_L12*t3 - t16  # (15b)
@@ -1677,7 +1671,7 @@ def creep_norms_profile(x, p, out):
     Fs_Ry12 = -dr_R12*t15 - sdelta_R12*t13 - t16  # (16b)
     Fn_L12 = math.sqrt((Fs_Lx12*Fs_Lx12) + (Fs_Ly12*Fs_Ly12))  # (19)
     Fn_R12 = math.sqrt((Fs_Rx12*Fs_Rx12) + (Fs_Ry12*Fs_Ry12))  # (19)
-    # outputs (100 operations)
+    # outputs (99 operations)
     out[0] = Fn_L11
     out[1] = Fn_R11
     out[2] = Fn_L12
@@ -1775,7 +1769,6 @@ def dfdp_profile(x, p, out):
     t27 = W*t16
     t28 = -kappa*t27*t8/(g*g)
     t29 = t10*t27
-    t30 = -t27
     t31 = 2.0*V*kappa
     t32 = t27*t31*t9
     t33 = Iwz**(-2.0)
@@ -1820,7 +1813,7 @@ def dfdp_profile(x, p, out):
     t72 = 2.0*(b3*b3)
     t73 = (1.0/Itz)
     t74 = 8.0*b1
-    # outputs (308 operations)
+    # outputs (309 operations)
     out[:, :] = 0.0
     out[6, 0] = 2.0*Cpy*t0*y_w11_dot + 2.0*Kpy*t0*y_w11 + W*phise*t0 - t12 - t15 - t3 - t6
     out[6, 17] = t19
@@ -1830,7 +1823,7 @@ def dfdp_profile(x, p, out):
     out[6, 40] = t26
     out[6, 46] = t28
     out[6, 47] = t29
-    out[6, 48] = t30
+    out[6, 48] = -t27
     out[6, 49] = t32
     out[7, 5] = 2.0*Cpx*psi_w11_dot*t33*t34 + 2.0*Kpx*psi_w11*t33*t34 - t39
     out[7, 14] = -t40*t43 - t40*t45 + t49
@@ -1844,7 +1837,7 @@ def dfdp_profile(x, p, out):
     out[8, 40] = t26
     out[8, 46] = t28
     out[8, 47] = t29
-    out[8, 48] = t30
+    out[8, 48] = -t27
     out[8, 49] = t32
     out[9, 5] = 2.0*Cpx*psi_w12_dot*t33*t34 + 2.0*Kpx*psi_w12*t33*t34 - t39
     out[9, 14] = -t40*t59 - t40*t60 + t49

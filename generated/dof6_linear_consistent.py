@@ -61,7 +61,7 @@ the first one's renamed (checked when they are generated), so one function serve
 all, and every model of this creep law: they are imported from
 generated.wheelset_linear (tread and flange) and generated.wheelset_linear_consistent_profile (profile).
 
-Operation counts (the kernel's own code and one call of its wheelset function): residual 419, jacobian 182, beta 85, creep_norms 77, B 0, C 0, dfdp 1100, djvdp 832 (54 nonzero Jacobian entries); profile law: residual 355, jacobian 271, beta 108, creep_norms 100, B 255, C 529, dfdp 849, djvdp 890 (54).
+Operation counts (the kernel's own code and one call of its wheelset function): residual 419, jacobian 181, beta 85, creep_norms 77, B 0, C 0, dfdp 1097, djvdp 832 (54 nonzero Jacobian entries); profile law: residual 355, jacobian 267, beta 107, creep_norms 99, B 256, C 533, dfdp 840, djvdp 896 (54).
 
 State x (12):
     x[0] = y_w11
@@ -177,7 +177,7 @@ CONTACTS = ("tread", "flange", "profile",)
 #: an array (an int64 at run time): with a literal index numba would compile the kernel
 #: again for each law
 LAW_INDEX = np.arange(2, dtype=np.int64)
-SOURCE_HASH = "7409efd787a70aa25f1cf938cf028ecabfe459403e35645a299c3c9abc914f1a"
+SOURCE_HASH = "2a90d7b79e9397eb272a888a8d05ca55d2ccc2a1ff81e35c20a99e4c668b51de"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",
@@ -496,7 +496,6 @@ def _jacobian(x, p, law, out):
     t41 = t25*t39 + t31*t40
     t42 = 4.0*Cpy*L1*L2*t24 - f22*t38 - f33*t38*t7 - t31*t37 - t41
     t43 = -L1*t33 + t41
-    t44 = -t21
     t45 = (1.0/mt)
     t46 = 2.0*t45
     t47 = Kpy*t46
@@ -513,7 +512,7 @@ def _jacobian(x, p, law, out):
     t58 = 4.0*t6
     t59 = L2*t50*t54
     t60 = t54*(-L2*t51 + 2.0*t39 + t40*t50)
-    # outputs (174 operations)
+    # outputs (173 operations)
     out[:, :] = 0.0
     out[0, 6] = 1.0
     out[1, 7] = 1.0
@@ -541,9 +540,9 @@ def _jacobian(x, p, law, out):
     out[8, 4] = t2
     out[8, 5] = -t13
     out[8, 8] = t19
-    out[8, 9] = -t20 - t22 - t44
+    out[8, 9] = -t20 + t21 - t22
     out[8, 10] = t14
-    out[8, 11] = t44
+    out[8, 11] = -t21
     out[9, 2] = t26
     out[9, 3] = t30
     out[9, 5] = t29
@@ -961,7 +960,6 @@ def _dfdp(x, p, law, out):
     t180 = psi_t1_dot*t130
     t181 = t173*t180
     t182 = t107*t132
-    t183 = -t175
     t184 = psi_t1_dot*t173
     t185 = -4.0*Cpy*L2*psi_t1_dot*t107 + t177*t184
     t186 = t173*t29
@@ -1054,7 +1052,7 @@ def _dfdp(x, p, law, out):
     t273 = 2.0*(b2*b2)*psi_t1
     t274 = (1.0/Itz)
     t275 = 8.0*b1
-    # outputs (1080 operations)
+    # outputs (1079 operations)
     out[:, :] = 0.0
     out[6, 0] = -t0*t2 + t1*t16 + t1*t4 + t1*t6 - t1*t9 - t12 - t15 + t19*t37 + t19 + t20*t22 + t23*t26 + t26*t43 + t3*t34 + t35*t5 + t48
     out[6, 11] = -t36*t52
@@ -1082,7 +1080,7 @@ def _dfdp(x, p, law, out):
     out[7, 13] = W*a*kappa*phise*psi_w11*t107*t39*t40 + W*a*psi_w11*t107 + 2.0*f12*r0*t107*t17*t24*y_w11_dot - psi_w11*t164 - t136*t161 - t163*t5
     out[7, 14] = -t107*t166 - t107*t168 + t172
     out[7, 17] = -t175 + t176 - t179 - t181 + t182
-    out[7, 18] = -t176 + t179 - t182 - t183 - t185
+    out[7, 18] = t175 - t176 + t179 - t182 - t185
     out[7, 22] = t187 - t188*t29
     out[7, 25] = -psi_w11_dot*t186 + t189
     out[7, 26] = 4.0*L1*L2*psi_w11_dot*t107 + 2.0*L1*t107*y_w11_dot - L2*t107*t3 - t122*t192 - t124*t192 + t190 - t191 - t193
@@ -1119,7 +1117,7 @@ def _dfdp(x, p, law, out):
     out[9, 12] = -psi_w12_dot*t157 + t140*t245 + t156 - t158*t210 - t159*t232 + t162*t246 - t244*t59 + t245
     out[9, 13] = W*a*kappa*phise*psi_w12*t107*t39*t40 + W*a*psi_w12*t107 + 2.0*f12*r0*t107*t17*t24*y_w12_dot - psi_w12*t164 - t161*t241 - t163*t210
     out[9, 14] = -t107*t247 - t107*t248 + t172
-    out[9, 17] = -t181 - t183 - t249 - t250 + t251
+    out[9, 17] = t175 - t181 - t249 - t250 + t251
     out[9, 18] = -t175 - t185 + t249 + t250 - t251
     out[9, 22] = t187 - t252*t29
     out[9, 25] = -psi_w12_dot*t186 + t189
@@ -1364,7 +1362,6 @@ def _djvdp(x, p, law, v, out):
     t152 = t150*v5 + t151*v11
     t153 = -4.0*Cpy*L2*t91
     t154 = L1*t112*t91 + t153
-    t155 = -t154
     t156 = Cpy*t30*t91*v11
     t157 = Cpy*t123
     t158 = t157*v10
@@ -1376,7 +1373,6 @@ def _djvdp(x, p, law, v, out):
     t164 = t123*t8
     t165 = t164*v11
     t166 = -2.0*L2*t91 + t160
-    t167 = -t166
     t168 = t116*t91
     t169 = v11*(-L2*t160 + t168)
     t170 = 4.0*L1*L2*t91 - t110*t123 - t168
@@ -1461,11 +1457,11 @@ def _djvdp(x, p, law, v, out):
     out[7, 12] = -t124*t136 - t132*t134 + t137*v6 + t141*v1
     out[7, 13] = -t133*t142 + t144*v6 + t147*v1
     out[7, 14] = -t132*t148 - t150*v1 + t152
-    out[7, 17] = t155*v7 - t156 - t159
+    out[7, 17] = -t154*v7 - t156 - t159
     out[7, 18] = t154*v7 + t159 + t161
     out[7, 22] = -t162*t8 - t163
     out[7, 25] = -t164*v7 + t165
-    out[7, 26] = t166*v6 + t167*v10 + t169 + t170*v7
+    out[7, 26] = -t166*v10 + t166*v6 + t169 + t170*v7
     out[7, 37] = -t162 + t171*v6
     out[7, 38] = -t172
     out[7, 39] = -t142*t92 - t172*t9
@@ -1499,11 +1495,11 @@ def _djvdp(x, p, law, v, out):
     out[9, 12] = -t131*t134*v9 - t136*t188 + t137*v8 + t141*v3
     out[9, 13] = -t133*t189 + t144*v8 + t147*v3
     out[9, 14] = -t150*v3 - t151*v9 + t152
-    out[9, 17] = t155*v9 - t156 - t190
+    out[9, 17] = -t154*v9 - t156 - t190
     out[9, 18] = t154*v9 + t161 + t190
     out[9, 22] = -t163 - t191*t8
     out[9, 25] = -t164*v9 + t165
-    out[9, 26] = t166*v10 + t167*v8 + t169 + t170*v9
+    out[9, 26] = t166*v10 - t166*v8 + t169 + t170*v9
     out[9, 37] = t171*v8 - t191
     out[9, 38] = -t192
     out[9, 39] = -t189*t92 - t192*t9
@@ -1656,19 +1652,15 @@ def jacobian_profile(x, p, out):
     # common subexpressions
     t0 = 2.0/mw
     t1 = Kpy*t0
-    t2 = -t1
     t3 = L1*t1
     t4 = Cpy*t0
-    t5 = -t4
     t6 = L2*t4
-    t7 = -t6
-    t8 = L1*t4 + t7
+    t8 = L1*t4 - t6
     t9 = (1.0/Iwz)
     t10 = (b1*b1)
     t11 = 2.0*t10
     t12 = Kpx*t11
     t13 = t12*t9
-    t14 = -t13
     t15 = 2.0*Cpy
     t16 = L1*t15
     t17 = t16*t9
@@ -1680,7 +1672,6 @@ def jacobian_profile(x, p, out):
     t23 = t15*t22
     t24 = t21*t9 + t23*t9
     t25 = 4.0*Cpy*L1*L2*t9 - t15*t20*t9 - t24
-    t26 = -t19
     t27 = -L2*t17 + t24
     t28 = (1.0/mt)
     t29 = 2.0*t28
@@ -1695,7 +1686,7 @@ def jacobian_profile(x, p, out):
     t38 = 4.0*t10
     t39 = t18*t35
     t40 = t35*(-L2*t16 + t21 + t23)
-    # outputs (93 operations)
+    # outputs (97 operations)
     out[:, :] = 0.0
     out[0, 6] = 1.0
     out[1, 7] = 1.0
@@ -1703,29 +1694,29 @@ def jacobian_profile(x, p, out):
     out[3, 9] = 1.0
     out[4, 10] = 1.0
     out[5, 11] = 1.0
-    out[6, 0] = t2
+    out[6, 0] = -t1
     out[6, 4] = t1
     out[6, 5] = t3
-    out[6, 6] = t5
+    out[6, 6] = -t4
     out[6, 7] = t8
     out[6, 10] = t4
     out[6, 11] = t6
-    out[7, 1] = t14
+    out[7, 1] = -t13
     out[7, 5] = t13
     out[7, 6] = t19
     out[7, 7] = t25
-    out[7, 10] = t26
+    out[7, 10] = -t19
     out[7, 11] = t27
-    out[8, 2] = t2
+    out[8, 2] = -t1
     out[8, 4] = t1
     out[8, 5] = -t3
-    out[8, 8] = t5
+    out[8, 8] = -t4
     out[8, 9] = -t8
     out[8, 10] = t4
-    out[8, 11] = t7
-    out[9, 3] = t14
+    out[8, 11] = -t6
+    out[9, 3] = -t13
     out[9, 5] = t13
-    out[9, 8] = t26
+    out[9, 8] = -t19
     out[9, 9] = t25
     out[9, 10] = t19
     out[9, 11] = t27
@@ -1787,13 +1778,12 @@ def beta_profile(x, p, out):
     phidot_w11 = phip_w11*y_w11_dot  # (profile)
     t0 = a*f33
     t1 = kappa*t0
-    t2 = -t1
     t3 = (1.0/r0)
     t4 = f33*t3
     t5 = (1.0/V)
     t6 = t0*t5
     t7 = psi_w11_dot*t6
-    Fs_Lx11 = dr_L11*t4 + t2 + t7  # (15a)
+    Fs_Lx11 = dr_L11*t4 - t1 + t7  # (15a)
     t8 = f11*t5
     t9 = phidot_w11*t8
     t10 = -f12*kappa
@@ -1819,7 +1809,7 @@ def beta_profile(x, p, out):
     phip_w12 = T_phi_w1_12  # (profile)
     phidot_w12 = phip_w12*y_w12_dot  # (profile)
     t15 = psi_w12_dot*t6
-    Fs_Lx12 = dr_L12*t4 + t15 + t2  # (15a)
+    Fs_Lx12 = dr_L12*t4 - t1 + t15  # (15a)
     t16 = phidot_w12*t8
     t17 = -f11*psi_w12 + psi_w12_dot*t11 + r0*t16 + t10 + t8*y_w12_dot
     Fs_Ly12 = -dr_L12*t16 + f12*sdelta_L12*t3 - t17  # (15b)
@@ -1828,7 +1818,7 @@ def beta_profile(x, p, out):
     Fn_L12 = math.sqrt((Fs_Lx12*Fs_Lx12) + (Fs_Ly12*Fs_Ly12))  # (19)
     Fn_R12 = math.sqrt((Fs_Rx12*Fs_Rx12) + (Fs_Ry12*Fs_Ry12))  # (19)
     beta_12 = Fn_L12*t14 + Fn_R12*t14  # (18)
-    # outputs (108 operations)
+    # outputs (107 operations)
     out[0] = beta_11
     out[1] = beta_12
 
@@ -1866,13 +1856,12 @@ def creep_norms_profile(x, p, out):
     phidot_w11 = phip_w11*y_w11_dot  # (profile)
     t0 = a*f33
     t1 = kappa*t0
-    t2 = -t1
     t3 = (1.0/r0)
     t4 = f33*t3
     t5 = (1.0/V)
     t6 = t0*t5
     t7 = psi_w11_dot*t6
-    Fs_Lx11 = dr_L11*t4 + t2 + t7  # (15a)
+    Fs_Lx11 = dr_L11*t4 - t1 + t7  # (15a)
     t8 = f11*t5
     t9 = phidot_w11*t8
     t10 = -f12*kappa
@@ -1896,7 +1885,7 @@ def creep_norms_profile(x, p, out):
     phip_w12 = T_phi_w1_12  # (profile)
     phidot_w12 = phip_w12*y_w12_dot  # (profile)
     t14 = psi_w12_dot*t6
-    Fs_Lx12 = dr_L12*t4 + t14 + t2  # (15a)
+    Fs_Lx12 = dr_L12*t4 - t1 + t14  # (15a)
     t15 = phidot_w12*t8
     t16 = -f11*psi_w12 + psi_w12_dot*t11 + r0*t15 + t10 + t8*y_w12_dot
     Fs_Ly12 = -dr_L12*t15 + f12*sdelta_L12*t3 - t16  # (15b)
@@ -1904,7 +1893,7 @@ def creep_norms_profile(x, p, out):
     Fs_Ry12 = -dr_R12*t15 - sdelta_R12*t13 - t16  # (16b)
     Fn_L12 = math.sqrt((Fs_Lx12*Fs_Lx12) + (Fs_Ly12*Fs_Ly12))  # (19)
     Fn_R12 = math.sqrt((Fs_Rx12*Fs_Rx12) + (Fs_Ry12*Fs_Ry12))  # (19)
-    # outputs (100 operations)
+    # outputs (99 operations)
     out[0] = Fn_L11
     out[1] = Fn_R11
     out[2] = Fn_L12
@@ -2008,7 +1997,6 @@ def dfdp_profile(x, p, out):
     t33 = W*t20
     t34 = -kappa*t11*t33/(g*g)
     t35 = t13*t33
-    t36 = -t33
     t37 = 2.0*V*kappa
     t38 = t12*t33*t37
     t39 = Cpy*t29
@@ -2047,7 +2035,6 @@ def dfdp_profile(x, p, out):
     t72 = L2*t57
     t73 = t16*t72
     t74 = t52*t58
-    t75 = -t67
     t76 = -4.0*Cpy*L2*psi_t1_dot*t57 + t16*t70
     t77 = t44*t57
     t78 = psi_t1*t77
@@ -2103,12 +2090,12 @@ def dfdp_profile(x, p, out):
     out[6, 40] = t32
     out[6, 46] = t34
     out[6, 47] = t35
-    out[6, 48] = t36
+    out[6, 48] = -t33
     out[6, 49] = t38
     out[7, 5] = Cpx*t40*t45 + Kpx*t40*t50 + L2*t39*t40 - psi_w11_dot*t41*t52 - t39*t41 + t40*t49*t8 - t42 + t46 + t48*t8 + t56
     out[7, 14] = -t57*t62 - t58*t60 + t66
     out[7, 17] = -t67 + t68 - t71 - t73 + t74
-    out[7, 18] = -t68 + t71 - t74 - t75 - t76
+    out[7, 18] = t67 - t68 + t71 - t74 - t76
     out[7, 22] = -t50*t57 + t78
     out[7, 25] = -t45*t57 + t79
     out[7, 26] = 4.0*L1*L2*psi_w11_dot*t57 + 2.0*L1*t57*y_w11_dot - L2*t29*t57 - psi_w11_dot*t57*t83 - t58*t82 + t80 - t81 - t84
@@ -2120,11 +2107,11 @@ def dfdp_profile(x, p, out):
     out[8, 40] = t32
     out[8, 46] = t34
     out[8, 47] = t35
-    out[8, 48] = t36
+    out[8, 48] = -t33
     out[8, 49] = t38
     out[9, 5] = Cpx*t40*t95 + Kpx*t40*t96 + t40*t49*t89 - t40*t52*t93 - t40*t94 + t41*t86 + t42 - t46 + t48*t89 + t56
     out[9, 14] = -t57*t98 - t60*t97 + t66
-    out[9, 17] = -t101 + t102 - t73 - t75 - t99
+    out[9, 17] = -t101 + t102 + t67 - t73 - t99
     out[9, 18] = t101 - t102 - t67 - t76 + t99
     out[9, 22] = -t57*t96 + t78
     out[9, 25] = -t57*t95 + t79
@@ -2217,7 +2204,6 @@ def djvdp_profile(x, p, v, out):
     t23 = t19 - t21
     t24 = Iwz**(-2.0)
     t25 = -t10*t24 + t2*t24
-    t26 = -t25
     t27 = (L1*L1)
     t28 = 2.0*t27
     t29 = 4.0*Cpy
@@ -2241,7 +2227,6 @@ def djvdp_profile(x, p, v, out):
     t47 = t40*t46 + t45*v11
     t48 = -4.0*Cpy*L2*t43
     t49 = L1*t29*t43 + t48
-    t50 = -t49
     t51 = Cpy*t43*t9*v11
     t52 = 2.0*Cpy
     t53 = t43*t52
@@ -2253,7 +2238,6 @@ def djvdp_profile(x, p, v, out):
     t59 = -2.0*t30*t43*v5
     t60 = t58*v11
     t61 = -2.0*L2*t43 + t56
-    t62 = -t61
     t63 = t34*t43
     t64 = v11*(-L2*t56 + t63)
     t65 = 4.0*L1*L2*t43 - t28*t43 - t63
@@ -2292,32 +2276,32 @@ def djvdp_profile(x, p, v, out):
     t98 = t31*t86
     t99 = t86*t9
     t100 = t86*(-L2*t1 + 2.0*t33)
-    # outputs (442 operations)
+    # outputs (441 operations)
     out[:, :] = 0.0
     out[6, 0] = 2.0*Cpy*t0*v6 + 2.0*Kpy*t0*v0 - t12 - t3*v7 - t6 - t8
     out[6, 17] = t16 + t17
     out[6, 18] = -t16 + t18
     out[6, 23] = -t14*v0 + t14*v4 + t20
     out[6, 26] = t14*v10 - t14*v6 + t22 + t23*v7
-    out[7, 5] = t25*v10 + t26*v6 + t37*v7 + t38*t39 + t41
+    out[7, 5] = t25*v10 - t25*v6 + t37*v7 + t38*t39 + t41
     out[7, 14] = -t39*t46 - t45*v7 + t47
-    out[7, 17] = t50*v7 - t51 - t55
+    out[7, 17] = -t49*v7 - t51 - t55
     out[7, 18] = t49*v7 + t55 + t57
     out[7, 22] = -t58*v1 - t59
     out[7, 25] = -t58*v7 + t60
-    out[7, 26] = t61*v6 + t62*v10 + t64 + t65*v7
+    out[7, 26] = -t61*v10 + t61*v6 + t64 + t65*v7
     out[8, 0] = t12 + t3*v9 + t5*v8 - t6 + t7*v2 - t8
     out[8, 17] = -t17 - t66
     out[8, 18] = -t18 + t66
     out[8, 23] = 2.0*t13*v4 - t14*v2 - t20
     out[8, 26] = 2.0*t13*v10 - t14*v8 - t22 - t23*v9
-    out[9, 5] = t25*v8 + t26*v10 + t37*v9 + t38*t67 + t41
+    out[9, 5] = -t25*v10 + t25*v8 + t37*v9 + t38*t67 + t41
     out[9, 14] = -t45*v9 - t46*t67 + t47
-    out[9, 17] = t50*v9 - t51 - t68
+    out[9, 17] = -t49*v9 - t51 - t68
     out[9, 18] = t49*v9 + t57 + t68
     out[9, 22] = -t58*v3 - t59
     out[9, 25] = -t58*v9 + t60
-    out[9, 26] = t61*v10 + t62*v8 + t64 + t65*v9
+    out[9, 26] = t61*v10 - t61*v8 + t64 + t65*v9
     out[10, 1] = t69*t74*v7 - t69*t74*v9 - t69*v10*(-2.0*Csy - t29) - t69*v4*(-2.0*Ksy - t73) - t70*v6 - t70*v8 - t72*v0 - t72*v2
     out[10, 17] = -t77
     out[10, 18] = t77

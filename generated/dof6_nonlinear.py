@@ -61,7 +61,7 @@ the first one's renamed (checked when they are generated), so one function serve
 all, and every model of this creep law: they are imported from
 generated.wheelset_nonlinear (tread and flange) and generated.wheelset_nonlinear_profile (profile).
 
-Operation counts (the kernel's own code and one call of its wheelset function): residual 279, jacobian 295, beta 85, creep_norms 77, B 253, C 427, dfdp 1053, djvdp 1406 (50 nonzero Jacobian entries); profile law: residual 257, jacobian 366, beta 108, creep_norms 100, B 512, C 1172, dfdp 769, djvdp 1320 (50).
+Operation counts (the kernel's own code and one call of its wheelset function): residual 279, jacobian 295, beta 85, creep_norms 77, B 252, C 425, dfdp 1039, djvdp 1365 (50 nonzero Jacobian entries); profile law: residual 257, jacobian 359, beta 107, creep_norms 99, B 513, C 1176, dfdp 756, djvdp 1297 (50).
 
 State x (12):
     x[0] = y_w11
@@ -177,7 +177,7 @@ CONTACTS = ("tread", "flange", "profile",)
 #: an array (an int64 at run time): with a literal index numba would compile the kernel
 #: again for each law
 LAW_INDEX = np.arange(2, dtype=np.int64)
-SOURCE_HASH = "7409efd787a70aa25f1cf938cf028ecabfe459403e35645a299c3c9abc914f1a"
+SOURCE_HASH = "2a90d7b79e9397eb272a888a8d05ca55d2ccc2a1ff81e35c20a99e4c668b51de"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",
@@ -426,7 +426,6 @@ def _jacobian(x, p, law, out):
     t8 = kappa*lam*phise*t3*t5 - t2 - t4*t6*t7 - t4
     t9 = L1*t2
     t10 = Cpy*t1
-    t11 = -t10
     t12 = L2*t10
     t13 = (1.0/Iwz)
     t14 = (b1*b1)
@@ -436,7 +435,6 @@ def _jacobian(x, p, law, out):
     t18 = W*a*kappa*lam*phise*t13*t5*t6 + W*a*lam*t13 - a*lam*mw*t13*t7 - t17
     t19 = -Iwy*V*lam*t13*t3/r0
     t20 = Cpx*t16
-    t21 = -t20
     t22 = (1.0/mt)
     t23 = 2.0*t22
     t24 = Kpy*t23
@@ -451,7 +449,7 @@ def _jacobian(x, p, law, out):
     t33 = 4.0*t14
     t34 = Cpy*L2*t29
     t35 = Cpx*t31
-    # outputs (102 operations)
+    # outputs (104 operations)
     out[:, :] = 0.0
     out[0, 6] = 1.0
     out[1, 7] = 1.0
@@ -462,24 +460,24 @@ def _jacobian(x, p, law, out):
     out[6, 0] = t8
     out[6, 4] = t2
     out[6, 5] = t9
-    out[6, 6] = t11
+    out[6, 6] = -t10
     out[6, 10] = t10
     out[6, 11] = t12
     out[7, 1] = t18
     out[7, 5] = t17
     out[7, 6] = t19
-    out[7, 7] = t21
+    out[7, 7] = -t20
     out[7, 11] = t20
     out[8, 2] = t8
     out[8, 4] = t2
     out[8, 5] = -t9
-    out[8, 8] = t11
+    out[8, 8] = -t10
     out[8, 10] = t10
     out[8, 11] = -t12
     out[9, 3] = t18
     out[9, 5] = t17
     out[9, 8] = t19
-    out[9, 9] = t21
+    out[9, 9] = -t20
     out[9, 11] = t20
     out[10, 0] = t24
     out[10, 2] = t24
@@ -1264,18 +1262,14 @@ def jacobian_profile(x, p, out):
     # common subexpressions
     t0 = 2.0/mw
     t1 = Kpy*t0
-    t2 = -t1
     t3 = L1*t1
     t4 = Cpy*t0
-    t5 = -t4
     t6 = L2*t4
     t7 = (b1*b1)
     t8 = 2.0*t7
     t9 = t8/Iwz
     t10 = Kpx*t9
-    t11 = -t10
     t12 = Cpx*t9
-    t13 = -t12
     t14 = (1.0/mt)
     t15 = 2.0*t14
     t16 = Kpy*t15
@@ -1290,7 +1284,7 @@ def jacobian_profile(x, p, out):
     t25 = 4.0*t7
     t26 = Cpy*L2*t21
     t27 = Cpx*t23
-    # outputs (62 operations)
+    # outputs (66 operations)
     out[:, :] = 0.0
     out[0, 6] = 1.0
     out[1, 7] = 1.0
@@ -1298,25 +1292,25 @@ def jacobian_profile(x, p, out):
     out[3, 9] = 1.0
     out[4, 10] = 1.0
     out[5, 11] = 1.0
-    out[6, 0] = t2
+    out[6, 0] = -t1
     out[6, 4] = t1
     out[6, 5] = t3
-    out[6, 6] = t5
+    out[6, 6] = -t4
     out[6, 10] = t4
     out[6, 11] = t6
-    out[7, 1] = t11
+    out[7, 1] = -t10
     out[7, 5] = t10
-    out[7, 7] = t13
+    out[7, 7] = -t12
     out[7, 11] = t12
-    out[8, 2] = t2
+    out[8, 2] = -t1
     out[8, 4] = t1
     out[8, 5] = -t3
-    out[8, 8] = t5
+    out[8, 8] = -t4
     out[8, 10] = t4
     out[8, 11] = -t6
-    out[9, 3] = t11
+    out[9, 3] = -t10
     out[9, 5] = t10
-    out[9, 9] = t13
+    out[9, 9] = -t12
     out[9, 11] = t12
     out[10, 0] = t16
     out[10, 2] = t16
@@ -1374,13 +1368,12 @@ def beta_profile(x, p, out):
     phidot_w11 = phip_w11*y_w11_dot  # (profile)
     t0 = a*f33
     t1 = kappa*t0
-    t2 = -t1
     t3 = (1.0/r0)
     t4 = f33*t3
     t5 = (1.0/V)
     t6 = t0*t5
     t7 = psi_w11_dot*t6
-    Fs_Lx11 = dr_L11*t4 + t2 + t7  # (15a)
+    Fs_Lx11 = dr_L11*t4 - t1 + t7  # (15a)
     t8 = f11*t5
     t9 = phidot_w11*t8
     t10 = -f12*kappa
@@ -1406,7 +1399,7 @@ def beta_profile(x, p, out):
     phip_w12 = T_phi_w1_12  # (profile)
     phidot_w12 = phip_w12*y_w12_dot  # (profile)
     t15 = psi_w12_dot*t6
-    Fs_Lx12 = dr_L12*t4 + t15 + t2  # (15a)
+    Fs_Lx12 = dr_L12*t4 - t1 + t15  # (15a)
     t16 = phidot_w12*t8
     t17 = -f11*psi_w12 + psi_w12_dot*t11 + r0*t16 + t10 + t8*y_w12_dot
     Fs_Ly12 = -dr_L12*t16 + f12*sdelta_L12*t3 - t17  # (15b)
@@ -1415,7 +1408,7 @@ def beta_profile(x, p, out):
     Fn_L12 = math.sqrt((Fs_Lx12*Fs_Lx12) + (Fs_Ly12*Fs_Ly12))  # (19)
     Fn_R12 = math.sqrt((Fs_Rx12*Fs_Rx12) + (Fs_Ry12*Fs_Ry12))  # (19)
     beta_12 = Fn_L12*t14 + Fn_R12*t14  # (18)
-    # outputs (108 operations)
+    # outputs (107 operations)
     out[0] = beta_11
     out[1] = beta_12
 
@@ -1453,13 +1446,12 @@ def creep_norms_profile(x, p, out):
     phidot_w11 = phip_w11*y_w11_dot  # (profile)
     t0 = a*f33
     t1 = kappa*t0
-    t2 = -t1
     t3 = (1.0/r0)
     t4 = f33*t3
     t5 = (1.0/V)
     t6 = t0*t5
     t7 = psi_w11_dot*t6
-    Fs_Lx11 = dr_L11*t4 + t2 + t7  # (15a)
+    Fs_Lx11 = dr_L11*t4 - t1 + t7  # (15a)
     t8 = f11*t5
     t9 = phidot_w11*t8
     t10 = -f12*kappa
@@ -1483,7 +1475,7 @@ def creep_norms_profile(x, p, out):
     phip_w12 = T_phi_w1_12  # (profile)
     phidot_w12 = phip_w12*y_w12_dot  # (profile)
     t14 = psi_w12_dot*t6
-    Fs_Lx12 = dr_L12*t4 + t14 + t2  # (15a)
+    Fs_Lx12 = dr_L12*t4 - t1 + t14  # (15a)
     t15 = phidot_w12*t8
     t16 = -f11*psi_w12 + psi_w12_dot*t11 + r0*t15 + t10 + t8*y_w12_dot
     Fs_Ly12 = -dr_L12*t15 + f12*sdelta_L12*t3 - t16  # (15b)
@@ -1491,7 +1483,7 @@ def creep_norms_profile(x, p, out):
     Fs_Ry12 = -dr_R12*t15 - sdelta_R12*t13 - t16  # (16b)
     Fn_L12 = math.sqrt((Fs_Lx12*Fs_Lx12) + (Fs_Ly12*Fs_Ly12))  # (19)
     Fn_R12 = math.sqrt((Fs_Rx12*Fs_Rx12) + (Fs_Ry12*Fs_Ry12))  # (19)
-    # outputs (100 operations)
+    # outputs (99 operations)
     out[0] = Fn_L11
     out[1] = Fn_R11
     out[2] = Fn_L12
@@ -1589,7 +1581,6 @@ def dfdp_profile(x, p, out):
     t27 = W*t16
     t28 = -kappa*t27*t8/(g*g)
     t29 = t10*t27
-    t30 = -t27
     t31 = 2.0*V*kappa
     t32 = t27*t31*t9
     t33 = Iwz**(-2.0)
@@ -1634,7 +1625,7 @@ def dfdp_profile(x, p, out):
     t72 = 2.0*(b3*b3)
     t73 = (1.0/Itz)
     t74 = 8.0*b1
-    # outputs (308 operations)
+    # outputs (309 operations)
     out[:, :] = 0.0
     out[6, 0] = 2.0*Cpy*t0*y_w11_dot + 2.0*Kpy*t0*y_w11 + W*phise*t0 - t12 - t15 - t3 - t6
     out[6, 17] = t19
@@ -1644,7 +1635,7 @@ def dfdp_profile(x, p, out):
     out[6, 40] = t26
     out[6, 46] = t28
     out[6, 47] = t29
-    out[6, 48] = t30
+    out[6, 48] = -t27
     out[6, 49] = t32
     out[7, 5] = 2.0*Cpx*psi_w11_dot*t33*t34 + 2.0*Kpx*psi_w11*t33*t34 - t39
     out[7, 14] = -t40*t43 - t40*t45 + t49
@@ -1658,7 +1649,7 @@ def dfdp_profile(x, p, out):
     out[8, 40] = t26
     out[8, 46] = t28
     out[8, 47] = t29
-    out[8, 48] = t30
+    out[8, 48] = -t27
     out[8, 49] = t32
     out[9, 5] = 2.0*Cpx*psi_w12_dot*t33*t34 + 2.0*Kpx*psi_w12*t33*t34 - t39
     out[9, 14] = -t40*t59 - t40*t60 + t49

@@ -61,7 +61,7 @@ the first one's renamed (checked when they are generated), so one function serve
 all, and every model of this creep law: they are imported from
 generated.wheelset_nonlinear (tread and flange) and generated.wheelset_nonlinear_consistent_profile (profile).
 
-Operation counts (the kernel's own code and one call of its wheelset function): residual 426, jacobian 337, beta 85, creep_norms 77, B 253, C 427, dfdp 1283, djvdp 1605 (54 nonzero Jacobian entries); profile law: residual 379, jacobian 416, beta 108, creep_norms 100, B 541, C 1225, dfdp 1002, djvdp 1504 (54).
+Operation counts (the kernel's own code and one call of its wheelset function): residual 426, jacobian 335, beta 85, creep_norms 77, B 252, C 425, dfdp 1268, djvdp 1564 (54 nonzero Jacobian entries); profile law: residual 379, jacobian 409, beta 107, creep_norms 99, B 542, C 1229, dfdp 988, djvdp 1483 (54).
 
 State x (12):
     x[0] = y_w11
@@ -177,7 +177,7 @@ CONTACTS = ("tread", "flange", "profile",)
 #: an array (an int64 at run time): with a literal index numba would compile the kernel
 #: again for each law
 LAW_INDEX = np.arange(2, dtype=np.int64)
-SOURCE_HASH = "7409efd787a70aa25f1cf938cf028ecabfe459403e35645a299c3c9abc914f1a"
+SOURCE_HASH = "2a90d7b79e9397eb272a888a8d05ca55d2ccc2a1ff81e35c20a99e4c668b51de"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",
@@ -443,8 +443,7 @@ def _jacobian(x, p, law, out):
     t12 = Cpy*t1
     t13 = -Cpz*t7 - t12
     t14 = L2*t12
-    t15 = -t14
-    t16 = L1*t12 + t15
+    t16 = L1*t12 - t14
     t17 = (1.0/Iwz)
     t18 = 2.0*t6
     t19 = Kpx*t18
@@ -504,7 +503,7 @@ def _jacobian(x, p, law, out):
     out[8, 8] = t13
     out[8, 9] = -t16
     out[8, 10] = t12
-    out[8, 11] = t15
+    out[8, 11] = -t14
     out[9, 3] = t21
     out[9, 5] = t20
     out[9, 8] = -t27 - t34
@@ -874,7 +873,6 @@ def _dfdp(x, p, law, out):
     t137 = L2*t86
     t138 = t137*t8
     t139 = t106*t124
-    t140 = -t132
     t141 = -4.0*Cpy*L2*psi_t1_dot*t86 + t135*t8
     t142 = t86*t95
     t143 = psi_t1*t142
@@ -942,7 +940,7 @@ def _dfdp(x, p, law, out):
     t205 = 2.0*(b2*b2)*psi_t1
     t206 = (1.0/Itz)
     t207 = 8.0*b1
-    # outputs (839 operations)
+    # outputs (838 operations)
     out[:, :] = 0.0
     out[6, 0] = t0*t14 + t0*t2 + t0*t4 - t0*t7 + t1*t25 - t10 - t13 + t15*t18 + t18*t32 + t26*t3 + t36
     out[6, 12] = t40*y_w11 - t43*y_w11 + t45*t46 + t46*t48 + t52*y_w11
@@ -967,7 +965,7 @@ def _dfdp(x, p, law, out):
     out[7, 13] = W*a*kappa*phise*psi_w11*t28*t29*t86 + W*a*psi_w11*t86 - psi_w11*t122 - t123*t91
     out[7, 14] = -t124*t125 - t127*t86 + t131
     out[7, 17] = -t132 + t133 - t136 - t138 + t139
-    out[7, 18] = -t133 + t136 - t139 - t140 - t141
+    out[7, 18] = t132 - t133 + t136 - t139 - t141
     out[7, 22] = -t101*t86 + t143
     out[7, 25] = t144 - t86*t96
     out[7, 26] = 4.0*L1*L2*psi_w11_dot*t86 + 2.0*L1*t86*y_w11_dot - L2*t1*t86 - psi_w11_dot*t148*t86 - t124*t147 + t145 - t146 - t149
@@ -998,7 +996,7 @@ def _dfdp(x, p, law, out):
     out[9, 12] = t112*t181 - t120*t173 + t121*t175 + t181
     out[9, 13] = W*a*kappa*phise*psi_w12*t28*t29*t86 + W*a*psi_w12*t86 - psi_w12*t122 - t123*t175
     out[9, 14] = -t125*t182 + t131 - t183*t86
-    out[9, 17] = -t138 - t140 - t184 - t186 + t187
+    out[9, 17] = t132 - t138 - t184 - t186 + t187
     out[9, 18] = -t132 - t141 + t184 + t186 - t187
     out[9, 22] = t143 - t178*t86
     out[9, 25] = t144 - t177*t86
@@ -1199,7 +1197,6 @@ def _djvdp(x, p, law, v, out):
     t115 = t112*v11 + t114*v5
     t116 = -4.0*Cpy*L2*t69
     t117 = L1*t69*t89 + t116
-    t118 = -t117
     t119 = Cpy*t26*t69*v11
     t120 = 2.0*Cpy
     t121 = t120*t69
@@ -1211,7 +1208,6 @@ def _djvdp(x, p, law, v, out):
     t127 = -2.0*t69*t8*v5
     t128 = t126*v11
     t129 = -2.0*L2*t69 + t124
-    t130 = -t129
     t131 = t69*t92
     t132 = v11*(-L2*t124 + t131)
     t133 = 4.0*L1*L2*t69 - t131 - t69*t88
@@ -1287,11 +1283,11 @@ def _djvdp(x, p, law, v, out):
     out[7, 12] = t100*t98 + t104*v1
     out[7, 13] = -V*t106 + t109*v1
     out[7, 14] = -t112*v7 - t114*v1 + t115
-    out[7, 17] = t118*v7 - t119 - t123
+    out[7, 17] = -t117*v7 - t119 - t123
     out[7, 18] = t117*v7 + t123 + t125
     out[7, 22] = -t126*v1 - t127
     out[7, 25] = -t126*v7 + t128
-    out[7, 26] = t129*v6 + t130*v10 + t132 + t133*v7
+    out[7, 26] = -t129*v10 + t129*v6 + t132 + t133*v7
     out[7, 40] = t134*v1
     out[7, 46] = -t135*v1
     out[7, 47] = t138*v1
@@ -1319,11 +1315,11 @@ def _djvdp(x, p, law, v, out):
     out[9, 12] = t100*t148 + t104*v3
     out[9, 13] = -V*t149 + t109*v3
     out[9, 14] = -t112*v9 - t114*v3 + t115
-    out[9, 17] = t118*v9 - t119 - t150
+    out[9, 17] = -t117*v9 - t119 - t150
     out[9, 18] = t117*v9 + t125 + t150
     out[9, 22] = -t126*v3 - t127
     out[9, 25] = -t126*v9 + t128
-    out[9, 26] = t129*v10 + t130*v8 + t132 + t133*v9
+    out[9, 26] = t129*v10 - t129*v8 + t132 + t133*v9
     out[9, 40] = t134*v3
     out[9, 46] = -t135*v3
     out[9, 47] = t138*v3
@@ -1473,19 +1469,15 @@ def jacobian_profile(x, p, out):
     # common subexpressions
     t0 = 2.0/mw
     t1 = Kpy*t0
-    t2 = -t1
     t3 = L1*t1
     t4 = Cpy*t0
-    t5 = -t4
     t6 = L2*t4
-    t7 = -t6
-    t8 = L1*t4 + t7
+    t8 = L1*t4 - t6
     t9 = (1.0/Iwz)
     t10 = (b1*b1)
     t11 = 2.0*t10
     t12 = Kpx*t11
     t13 = t12*t9
-    t14 = -t13
     t15 = 2.0*Cpy
     t16 = L1*t15
     t17 = t16*t9
@@ -1497,7 +1489,6 @@ def jacobian_profile(x, p, out):
     t23 = t15*t22
     t24 = t21*t9 + t23*t9
     t25 = 4.0*Cpy*L1*L2*t9 - t15*t20*t9 - t24
-    t26 = -t19
     t27 = -L2*t17 + t24
     t28 = (1.0/mt)
     t29 = 2.0*t28
@@ -1512,7 +1503,7 @@ def jacobian_profile(x, p, out):
     t38 = 4.0*t10
     t39 = t18*t35
     t40 = t35*(-L2*t16 + t21 + t23)
-    # outputs (93 operations)
+    # outputs (97 operations)
     out[:, :] = 0.0
     out[0, 6] = 1.0
     out[1, 7] = 1.0
@@ -1520,29 +1511,29 @@ def jacobian_profile(x, p, out):
     out[3, 9] = 1.0
     out[4, 10] = 1.0
     out[5, 11] = 1.0
-    out[6, 0] = t2
+    out[6, 0] = -t1
     out[6, 4] = t1
     out[6, 5] = t3
-    out[6, 6] = t5
+    out[6, 6] = -t4
     out[6, 7] = t8
     out[6, 10] = t4
     out[6, 11] = t6
-    out[7, 1] = t14
+    out[7, 1] = -t13
     out[7, 5] = t13
     out[7, 6] = t19
     out[7, 7] = t25
-    out[7, 10] = t26
+    out[7, 10] = -t19
     out[7, 11] = t27
-    out[8, 2] = t2
+    out[8, 2] = -t1
     out[8, 4] = t1
     out[8, 5] = -t3
-    out[8, 8] = t5
+    out[8, 8] = -t4
     out[8, 9] = -t8
     out[8, 10] = t4
-    out[8, 11] = t7
-    out[9, 3] = t14
+    out[8, 11] = -t6
+    out[9, 3] = -t13
     out[9, 5] = t13
-    out[9, 8] = t26
+    out[9, 8] = -t19
     out[9, 9] = t25
     out[9, 10] = t19
     out[9, 11] = t27
@@ -1604,13 +1595,12 @@ def beta_profile(x, p, out):
     phidot_w11 = phip_w11*y_w11_dot  # (profile)
     t0 = a*f33
     t1 = kappa*t0
-    t2 = -t1
     t3 = (1.0/r0)
     t4 = f33*t3
     t5 = (1.0/V)
     t6 = t0*t5
     t7 = psi_w11_dot*t6
-    Fs_Lx11 = dr_L11*t4 + t2 + t7  # (15a)
+    Fs_Lx11 = dr_L11*t4 - t1 + t7  # (15a)
     t8 = f11*t5
     t9 = phidot_w11*t8
     t10 = -f12*kappa
@@ -1636,7 +1626,7 @@ def beta_profile(x, p, out):
     phip_w12 = T_phi_w1_12  # (profile)
     phidot_w12 = phip_w12*y_w12_dot  # (profile)
     t15 = psi_w12_dot*t6
-    Fs_Lx12 = dr_L12*t4 + t15 + t2  # (15a)
+    Fs_Lx12 = dr_L12*t4 - t1 + t15  # (15a)
     t16 = phidot_w12*t8
     t17 = -f11*psi_w12 + psi_w12_dot*t11 + r0*t16 + t10 + t8*y_w12_dot
     Fs_Ly12 = -dr_L12*t16 + f12*sdelta_L12*t3 - t17  # (15b)
@@ -1645,7 +1635,7 @@ def beta_profile(x, p, out):
     Fn_L12 = math.sqrt((Fs_Lx12*Fs_Lx12) + (Fs_Ly12*Fs_Ly12))  # (19)
     Fn_R12 = math.sqrt((Fs_Rx12*Fs_Rx12) + (Fs_Ry12*Fs_Ry12))  # (19)
     beta_12 = Fn_L12*t14 + Fn_R12*t14  # (18)
-    # outputs (108 operations)
+    # outputs (107 operations)
     out[0] = beta_11
     out[1] = beta_12
 
@@ -1683,13 +1673,12 @@ def creep_norms_profile(x, p, out):
     phidot_w11 = phip_w11*y_w11_dot  # (profile)
     t0 = a*f33
     t1 = kappa*t0
-    t2 = -t1
     t3 = (1.0/r0)
     t4 = f33*t3
     t5 = (1.0/V)
     t6 = t0*t5
     t7 = psi_w11_dot*t6
-    Fs_Lx11 = dr_L11*t4 + t2 + t7  # (15a)
+    Fs_Lx11 = dr_L11*t4 - t1 + t7  # (15a)
     t8 = f11*t5
     t9 = phidot_w11*t8
     t10 = -f12*kappa
@@ -1713,7 +1702,7 @@ def creep_norms_profile(x, p, out):
     phip_w12 = T_phi_w1_12  # (profile)
     phidot_w12 = phip_w12*y_w12_dot  # (profile)
     t14 = psi_w12_dot*t6
-    Fs_Lx12 = dr_L12*t4 + t14 + t2  # (15a)
+    Fs_Lx12 = dr_L12*t4 - t1 + t14  # (15a)
     t15 = phidot_w12*t8
     t16 = -f11*psi_w12 + psi_w12_dot*t11 + r0*t15 + t10 + t8*y_w12_dot
     Fs_Ly12 = -dr_L12*t15 + f12*sdelta_L12*t3 - t16  # (15b)
@@ -1721,7 +1710,7 @@ def creep_norms_profile(x, p, out):
     Fs_Ry12 = -dr_R12*t15 - sdelta_R12*t13 - t16  # (16b)
     Fn_L12 = math.sqrt((Fs_Lx12*Fs_Lx12) + (Fs_Ly12*Fs_Ly12))  # (19)
     Fn_R12 = math.sqrt((Fs_Rx12*Fs_Rx12) + (Fs_Ry12*Fs_Ry12))  # (19)
-    # outputs (100 operations)
+    # outputs (99 operations)
     out[0] = Fn_L11
     out[1] = Fn_R11
     out[2] = Fn_L12
@@ -1825,7 +1814,6 @@ def dfdp_profile(x, p, out):
     t33 = W*t20
     t34 = -kappa*t11*t33/(g*g)
     t35 = t13*t33
-    t36 = -t33
     t37 = 2.0*V*kappa
     t38 = t12*t33*t37
     t39 = Cpy*t29
@@ -1864,7 +1852,6 @@ def dfdp_profile(x, p, out):
     t72 = L2*t57
     t73 = t16*t72
     t74 = t52*t58
-    t75 = -t67
     t76 = -4.0*Cpy*L2*psi_t1_dot*t57 + t16*t70
     t77 = t44*t57
     t78 = psi_t1*t77
@@ -1920,12 +1907,12 @@ def dfdp_profile(x, p, out):
     out[6, 40] = t32
     out[6, 46] = t34
     out[6, 47] = t35
-    out[6, 48] = t36
+    out[6, 48] = -t33
     out[6, 49] = t38
     out[7, 5] = Cpx*t40*t45 + Kpx*t40*t50 + L2*t39*t40 - psi_w11_dot*t41*t52 - t39*t41 + t40*t49*t8 - t42 + t46 + t48*t8 + t56
     out[7, 14] = -t57*t62 - t58*t60 + t66
     out[7, 17] = -t67 + t68 - t71 - t73 + t74
-    out[7, 18] = -t68 + t71 - t74 - t75 - t76
+    out[7, 18] = t67 - t68 + t71 - t74 - t76
     out[7, 22] = -t50*t57 + t78
     out[7, 25] = -t45*t57 + t79
     out[7, 26] = 4.0*L1*L2*psi_w11_dot*t57 + 2.0*L1*t57*y_w11_dot - L2*t29*t57 - psi_w11_dot*t57*t83 - t58*t82 + t80 - t81 - t84
@@ -1937,11 +1924,11 @@ def dfdp_profile(x, p, out):
     out[8, 40] = t32
     out[8, 46] = t34
     out[8, 47] = t35
-    out[8, 48] = t36
+    out[8, 48] = -t33
     out[8, 49] = t38
     out[9, 5] = Cpx*t40*t95 + Kpx*t40*t96 + t40*t49*t89 - t40*t52*t93 - t40*t94 + t41*t86 + t42 - t46 + t48*t89 + t56
     out[9, 14] = -t57*t98 - t60*t97 + t66
-    out[9, 17] = -t101 + t102 - t73 - t75 - t99
+    out[9, 17] = -t101 + t102 + t67 - t73 - t99
     out[9, 18] = t101 - t102 - t67 - t76 + t99
     out[9, 22] = -t57*t96 + t78
     out[9, 25] = -t57*t95 + t79
@@ -2034,7 +2021,6 @@ def djvdp_profile(x, p, v, out):
     t23 = t19 - t21
     t24 = Iwz**(-2.0)
     t25 = -t10*t24 + t2*t24
-    t26 = -t25
     t27 = (L1*L1)
     t28 = 2.0*t27
     t29 = 4.0*Cpy
@@ -2058,7 +2044,6 @@ def djvdp_profile(x, p, v, out):
     t47 = t40*t46 + t45*v11
     t48 = -4.0*Cpy*L2*t43
     t49 = L1*t29*t43 + t48
-    t50 = -t49
     t51 = Cpy*t43*t9*v11
     t52 = 2.0*Cpy
     t53 = t43*t52
@@ -2070,7 +2055,6 @@ def djvdp_profile(x, p, v, out):
     t59 = -2.0*t30*t43*v5
     t60 = t58*v11
     t61 = -2.0*L2*t43 + t56
-    t62 = -t61
     t63 = t34*t43
     t64 = v11*(-L2*t56 + t63)
     t65 = 4.0*L1*L2*t43 - t28*t43 - t63
@@ -2109,32 +2093,32 @@ def djvdp_profile(x, p, v, out):
     t98 = t31*t86
     t99 = t86*t9
     t100 = t86*(-L2*t1 + 2.0*t33)
-    # outputs (442 operations)
+    # outputs (441 operations)
     out[:, :] = 0.0
     out[6, 0] = 2.0*Cpy*t0*v6 + 2.0*Kpy*t0*v0 - t12 - t3*v7 - t6 - t8
     out[6, 17] = t16 + t17
     out[6, 18] = -t16 + t18
     out[6, 23] = -t14*v0 + t14*v4 + t20
     out[6, 26] = t14*v10 - t14*v6 + t22 + t23*v7
-    out[7, 5] = t25*v10 + t26*v6 + t37*v7 + t38*t39 + t41
+    out[7, 5] = t25*v10 - t25*v6 + t37*v7 + t38*t39 + t41
     out[7, 14] = -t39*t46 - t45*v7 + t47
-    out[7, 17] = t50*v7 - t51 - t55
+    out[7, 17] = -t49*v7 - t51 - t55
     out[7, 18] = t49*v7 + t55 + t57
     out[7, 22] = -t58*v1 - t59
     out[7, 25] = -t58*v7 + t60
-    out[7, 26] = t61*v6 + t62*v10 + t64 + t65*v7
+    out[7, 26] = -t61*v10 + t61*v6 + t64 + t65*v7
     out[8, 0] = t12 + t3*v9 + t5*v8 - t6 + t7*v2 - t8
     out[8, 17] = -t17 - t66
     out[8, 18] = -t18 + t66
     out[8, 23] = 2.0*t13*v4 - t14*v2 - t20
     out[8, 26] = 2.0*t13*v10 - t14*v8 - t22 - t23*v9
-    out[9, 5] = t25*v8 + t26*v10 + t37*v9 + t38*t67 + t41
+    out[9, 5] = -t25*v10 + t25*v8 + t37*v9 + t38*t67 + t41
     out[9, 14] = -t45*v9 - t46*t67 + t47
-    out[9, 17] = t50*v9 - t51 - t68
+    out[9, 17] = -t49*v9 - t51 - t68
     out[9, 18] = t49*v9 + t57 + t68
     out[9, 22] = -t58*v3 - t59
     out[9, 25] = -t58*v9 + t60
-    out[9, 26] = t61*v10 + t62*v8 + t64 + t65*v9
+    out[9, 26] = t61*v10 - t61*v8 + t64 + t65*v9
     out[10, 1] = t69*t74*v7 - t69*t74*v9 - t69*v10*(-2.0*Csy - t29) - t69*v4*(-2.0*Ksy - t73) - t70*v6 - t70*v8 - t72*v0 - t72*v2
     out[10, 17] = -t77
     out[10, 18] = t77

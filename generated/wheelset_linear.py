@@ -42,9 +42,8 @@ def _wheelset_jacobian(x, p, law, out, iy, ipsi, iyd, ipsid):
     # intermediate terms
     c_fl = ((1.0) if (law == 1.0) else (0.0))  # (flange)
     H_fl11 = ((1.0) if (delta < -y_w11) or (delta < y_w11) else (0.0))  # (flange)
-    d_e_fl11__y_w11 = H_fl11  # (flange)
     # outputs added (8 operations)
-    out[iyd, iy] += -Kr*c_fl*d_e_fl11__y_w11/mw
+    out[iyd, iy] += -H_fl11*Kr*c_fl/mw
 
 
 @njit(cache=True)
@@ -73,14 +72,13 @@ def _wheelset_dfdp(x, p, law, out, iy, ipsi, iyd, ipsid):
     c_fl = ((1.0) if (law == 1.0) else (0.0))  # (flange)
     D_fl11 = ((1.0) if (delta < y_w11) else (-1.0) if (delta < -y_w11) else (0.0))  # (flange)
     e_fl11 = ((-delta + y_w11) if (delta < y_w11) else (delta + y_w11) if (delta < -y_w11) else (0.0))  # (flange)
-    d_e_fl11__delta = -D_fl11  # (flange)
     # common subexpressions
     t0 = c_fl*e_fl11
     t1 = (1.0/mw)
-    # outputs added (20 operations)
+    # outputs added (18 operations)
     out[iyd, 0] += Kr*t0/(mw*mw)
     out[iyd, 34] += -t0*t1
-    out[iyd, 35] += -Kr*c_fl*d_e_fl11__delta*t1
+    out[iyd, 35] += D_fl11*Kr*c_fl*t1
 
 
 @njit(cache=True)
@@ -95,9 +93,8 @@ def _wheelset_djvdp(x, p, law, v, out, iy, ipsi, iyd, ipsid):
     # intermediate terms
     c_fl = ((1.0) if (law == 1.0) else (0.0))  # (flange)
     H_fl11 = ((1.0) if (delta < -y_w11) or (delta < y_w11) else (0.0))  # (flange)
-    dv_e_fl11 = H_fl11*v0  # (flange)
     # common subexpressions
-    t0 = c_fl*dv_e_fl11
+    t0 = H_fl11*c_fl*v0
     # outputs added (11 operations)
     out[iyd, 0] += Kr*t0/(mw*mw)
     out[iyd, 34] += -t0/mw
