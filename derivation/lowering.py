@@ -25,10 +25,10 @@ Stages, each with its input and output:
 3. :func:`schedule` -- outputs -> :class:`KernelSource`. Prunes the intermediates to
    those the outputs need, runs one common subexpression elimination over them and
    the outputs with a fixed symbol prefix (piecewise intermediates are left whole, so
-   no branch is evaluated outside its condition), substitutes the derivatives that are
-   then copies (a parameter, a shared term or its negation), and prints every
-   assignment as a Python/numba statement, each shared subexpression just before its
-   first use.
+   no branch is evaluated outside its condition), substitutes the intermediates and
+   shared terms that are then copies (a number, a symbol or its negation), and prints
+   every assignment as a Python/numba statement, each shared subexpression just before
+   its first use.
 4. :func:`lower` -- ModelDescription -> :class:`LoweredModule`: plain strings and
    numbers (no SymPy objects) for the templates. It first splits the model
    (:func:`derivation.outline.split`): each wheelset's contact terms are lowered once,
@@ -184,8 +184,9 @@ def total_derivatives(intermediates: list[Intermediate], outputs: list[sp.Expr],
         wrt: the variables (states or parameters).
 
     Returns:
-        The derivative intermediates ``d_<m>__<var>`` (in evaluation order) and the
-        nonzero entries, in row-major order.
+        The derivative intermediates ``d_<m>__<var>`` (in evaluation order; none for an
+        intermediate of one root, whose derivatives are written as ``dm/dr`` times the
+        root's where they are used) and the nonzero entries, in row-major order.
     """
     wrt_set = set(wrt)
     inter = {m.symbol: m for m in intermediates}
@@ -248,14 +249,18 @@ def total_derivatives(intermediates: list[Intermediate], outputs: list[sp.Expr],
 
 def _single_root(pieces, roots):
     """``(r, dm/dr)`` if every argument ``s`` (with ``dm/ds``, ``pieces``) of an
-    intermediate ``m`` is ``r`` or a function of ``r`` alone (``roots``), else None."""
+    intermediate ``m`` is ``r`` or a function of ``r`` alone (``roots``), else None.
+
+    None too where ``dm/dr`` is piecewise: written into other expressions it would go
+    through CSE, which evaluates a branch outside its condition (1/b where b = 0); as
+    an intermediate of its own it is left whole (:func:`schedule`)."""
     found, total = None, sp.S.Zero
     for s, ds in pieces:
         r, g = roots.get(s, (s, sp.S.One))
         if found is not None and r != found:
             return None
         found, total = r, total + ds * g
-    return None if found is None else (found, total)
+    return None if found is None or total.has(sp.Piecewise) else (found, total)
 
 
 def direction_symbols(name: str, n: int) -> tuple[sp.Symbol, ...]:
@@ -434,26 +439,27 @@ def _is_copy(expr: sp.Expr) -> bool:
 
 
 def _propagate_copies(chosen, expr_of, rep_expr, out_exprs, named):
-    """The derivative intermediates that are copies (:func:`_is_copy`: after CSE most
+    """The intermediates (derivatives, tangents) and CSE symbols that are copies
+    (:func:`_is_copy`: a number, a symbol or a negated symbol; after CSE most
     derivatives of the Kalker forces and creepages are a parameter or a shared term)
     replaced by what they copy and not assigned: every assignment is a statement numba
     types, and a kernel's cold compile grows with its statements. The model's named
     intermediates (``named``: Fs_Lx11, ...) keep their assignments, as a reader checks
-    them against the paper's equations."""
-    copies: dict[sp.Symbol, sp.Expr] = {}
-    for t, e in rep_expr.items():  # in CSE order: each uses earlier ones only
-        e = e.xreplace(copies)
-        rep_expr[t] = e
-        if _is_copy(e):  # a negated symbol: -V
-            copies[t] = e
-    for m in chosen:
-        e = expr_of[m.symbol].xreplace(copies) if copies else expr_of[m.symbol]
-        expr_of[m.symbol] = e
-        if m.symbol not in named and _is_copy(e):
-            copies[m.symbol] = e
+    them against the paper's equations.
+
+    A copy may copy another (a CSE symbol ``-d`` of an intermediate ``d`` that copies a
+    parameter), so the copies are resolved until none names another before they are
+    substituted: no dropped name is left in what is printed."""
+    copies = {t: e for t, e in rep_expr.items() if _is_copy(e)}
+    copies.update((m.symbol, expr_of[m.symbol]) for m in chosen
+                  if m.symbol not in named and _is_copy(expr_of[m.symbol]))
     if not copies:
         return chosen, expr_of, rep_expr, out_exprs
-    return ([m for m in chosen if m.symbol not in copies], expr_of,
+    # each copies something defined before it, so this ends (at most len(copies) rounds)
+    while any(e.free_symbols & copies.keys() for e in copies.values()):
+        copies = {s: e.xreplace(copies) for s, e in copies.items()}
+    return ([m for m in chosen if m.symbol not in copies],
+            {s: e.xreplace(copies) for s, e in expr_of.items()},
             {s: e.xreplace(copies) for s, e in rep_expr.items() if s not in copies},
             [e.xreplace(copies) for e in out_exprs])
 

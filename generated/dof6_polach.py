@@ -177,7 +177,7 @@ CONTACTS = ("tread", "flange", "profile",)
 #: an array (an int64 at run time): with a literal index numba would compile the kernel
 #: again for each law
 LAW_INDEX = np.arange(2, dtype=np.int64)
-SOURCE_HASH = "2a90d7b79e9397eb272a888a8d05ca55d2ccc2a1ff81e35c20a99e4c668b51de"
+SOURCE_HASH = "1179781c53404f8d38fc0bd0819a72571f9f0d14f94cc5d1973c59d4f8b70ae3"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",
