@@ -270,7 +270,7 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
     bench_generate(rep, args.quick)
     bench_compile(rep, args.quick)
-    alts = build_all(bench_dof(args.quick))
+    alts = build_all(bench_dof(args.quick), plain=not args.quick)
     bench_kernels(rep, alts, args.quick)
     bench_derivatives(rep, args.quick)
     bench_critical(rep, alts, args.quick)

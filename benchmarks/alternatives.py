@@ -19,7 +19,11 @@ class Alternative:
     build_s: float
 
 
-def build_all(dof: int = 20, creep: str = "nonlinear") -> list[Alternative]:
+def build_all(dof: int = 20, creep: str = "nonlinear",
+              plain: bool = True) -> list[Alternative]:
+    """The alternatives on one model; ``plain=False`` leaves out ``lambdify`` without CSE
+    (``--quick``: printing its uncommoned Jacobian is most of the build, 3 of 7.5 s for
+    the 6-DOF model, and the same call as the one with CSE)."""
     import symengine
     import sympy as sp
 
@@ -30,7 +34,7 @@ def build_all(dof: int = 20, creep: str = "nonlinear") -> list[Alternative]:
     jac = sp.Matrix(expanded).jacobian(model.states)
     args = [model.states, model.params]
     out = []
-    for name, cse in (("lambdify", False), ("lambdify_cse", True)):
+    for name, cse in (("lambdify", False),) * plain + (("lambdify_cse", True),):
         t = time.perf_counter()
         f = sp.lambdify(args, expanded, modules="numpy", cse=cse)
         J = sp.lambdify(args, jac, modules="numpy", cse=cse)

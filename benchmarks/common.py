@@ -72,5 +72,5 @@ def machine() -> dict:
 def bench_dof(quick: bool) -> int:
     """The model the kernels, the critical speed and the march are timed on, against the
     alternatives: the 20-DOF nonlinear one (``--quick``: the 6-DOF, whose alternatives
-    SymPy and SymEngine build in a second where the 20-DOF's take ten)."""
+    SymPy and SymEngine build in a few seconds)."""
     return 6 if quick else 20

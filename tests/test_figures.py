@@ -14,7 +14,9 @@ from railhunt.figures.claims import _greater, _same, _tally
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("figures")
-    assert figures.main(["--quick", "--out", str(out), "--jobs", "2"]) == 0
+    # one job: under the suite's two workers a pool of two adds its processes' start-up
+    # and kernel loads (6 CPU s) and no speed; the pool is the signal and --jobs tests'
+    assert figures.main(["--quick", "--out", str(out), "--jobs", "1"]) == 0
     return out
 
 

@@ -20,13 +20,18 @@ SIX = nonlinear.cases(dofs=(6,))
 
 @pytest.fixture(scope="module")
 def six_dof(tmp_path_factory):
+    """The page of the 6-DOF cases alone, as ``figures --only nonlinear`` writes it."""
     out = tmp_path_factory.mktemp("nonlinear")
-    return out, nonlinear.compute(SIX, quick=True, jobs=1, out=out)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(nonlinear, "DOFS", (6,))  # the 6-DOF cases only, to stay fast
+        assert figures.main(["--quick", "--only", "nonlinear", "--out", str(out),
+                             "--jobs", "1"]) == 0
+    return out
 
 
 def test_rows_are_the_diagrams_values(six_dof):
-    out, results = six_dof
-    table = nonlinear.rows(results)
+    out = six_dof
+    table = json.loads((out / "nonlinear.json").read_text())["rows"]
     assert [(r["dof"], r["contact"]) for r in table] == [(6, "tread"), (6, "flange")]
     for case, r in zip(SIX, table):
         d = diagram.compute(6, "nonlinear", Parameters(), SPEED_RANGE, "paper",
@@ -87,12 +92,7 @@ def test_only_nonlinear_merges_into_a_report(tmp_path, capsys, monkeypatch):
     assert "## The nonlinear critical speed" in (out / "report.md").read_text()
 
 
-def test_a_report_of_the_nonlinear_page_alone_says_it_decides_no_claim(tmp_path, capsys,
-                                                                       monkeypatch):
-    monkeypatch.setattr(nonlinear, "DOFS", (6,))
-    out = tmp_path / "alone"
-    assert figures.main(["--quick", "--only", "nonlinear", "--out", str(out),
-                         "--jobs", "1"]) == 0
-    report = (out / "report.md").read_text()
+def test_a_report_of_the_nonlinear_page_alone_says_it_decides_no_claim(six_dof):
+    report = (six_dof / "report.md").read_text()
     assert "0 claims" not in report and "| figure | claim | verdict |" not in report
     assert "No claim of the paper is decided on the pages computed." in report
