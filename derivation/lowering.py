@@ -162,6 +162,13 @@ def _symbol_deps(expr: sp.Expr, candidates: dict[sp.Symbol, object]) -> list[sp.
     return sorted(expr.free_symbols & candidates.keys(), key=lambda s: s.name)
 
 
+def _pieces(expr: sp.Expr, candidates: dict[sp.Symbol, object]
+            ) -> list[tuple[sp.Symbol, sp.Expr]]:
+    """``(s, d expr / d s)`` for each of ``candidates`` that ``expr`` depends on, by
+    name: the terms of the chain rule through them."""
+    return [(s, _diff(expr, s)) for s in _symbol_deps(expr, candidates)]
+
+
 @dataclass(frozen=True)
 class JacobianEntry:
     """One nonzero entry of a derivative matrix (df/dx, df/dp, d(J v)/dp)."""
@@ -200,10 +207,8 @@ def total_derivatives(intermediates: list[Intermediate], outputs: list[sp.Expr],
         if m.partials is not None:
             pieces = list(m.partials)
         else:
-            pieces = [(s, _diff(m.expr, s)) for s in _symbol_deps(m.expr, inter)]
+            pieces = _pieces(m.expr, inter)
         explicit = set() if m.partials is not None else (m.expr.free_symbols & wrt_set)
-        reached = explicit.union(*(dsym[s].keys() for s, _ in pieces if s in dsym),
-                                 (s for s, _ in pieces if s in wrt_set))
         dsym[m.symbol] = {}
         live = [(s, ds) for s, ds in pieces if dsym.get(s) or s in wrt_set]
         root = None if explicit or wrt_set.intersection(s for s, _ in live) \
@@ -216,6 +221,8 @@ def total_derivatives(intermediates: list[Intermediate], outputs: list[sp.Expr],
             r, g = root
             dsym[m.symbol] = {x: g * d for x, d in dsym[r].items()} if g != 0 else {}
             continue
+        reached = explicit.union(*(dsym[s].keys() for s, _ in pieces if s in dsym),
+                                 (s for s, _ in pieces if s in wrt_set))
         for x in wrt:
             if x not in reached:
                 continue
@@ -296,8 +303,7 @@ def tangent(intermediates: list[Intermediate], outputs: list[sp.Expr],
     tan: dict[sp.Symbol, sp.Expr] = dict(direction)
 
     def along(expr: sp.Expr) -> sp.Expr:
-        return sp.Add(*[_diff(expr, s) * tan[s]
-                        for s in _symbol_deps(expr, tan)])
+        return sp.Add(*[ds * tan[s] for s, ds in _pieces(expr, tan)])
 
     new: list[Intermediate] = []
     roots: dict[sp.Symbol, tuple[sp.Symbol, sp.Expr]] = {}
@@ -305,7 +311,7 @@ def tangent(intermediates: list[Intermediate], outputs: list[sp.Expr],
         if m.partials is not None:
             pieces = [(s, ds) for s, ds in m.partials if s in tan]
         else:
-            pieces = [(s, _diff(m.expr, s)) for s in _symbol_deps(m.expr, tan)]
+            pieces = _pieces(m.expr, tan)
         root = _single_root(pieces, roots) if collapse else None
         if root is not None:
             # a function of one argument r: its tangent g tan(r) (g = dm/dr) is written

@@ -211,7 +211,7 @@ CONTACTS = ("tread", "flange", "profile",)
 #: an array (an int64 at run time): with a literal index numba would compile the kernel
 #: again for each law
 LAW_INDEX = np.arange(2, dtype=np.int64)
-SOURCE_HASH = "1179781c53404f8d38fc0bd0819a72571f9f0d14f94cc5d1973c59d4f8b70ae3"
+SOURCE_HASH = "2e7f25c14d57867a6c64c7a7744c8d7309407f12e4de5b7942afb161090d15ff"
 STATE_NAMES = (
     "y_w11",
     "psi_w11",
