@@ -5,11 +5,15 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import filecmp
+import functools
 import hashlib
+import os
 import platform
 import shutil
 import subprocess
+import zipfile
 from importlib import metadata
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,6 +28,8 @@ from derivation.lowering import UnknownSymbolError, lower
 from derivation.model import CONTACTS, CREEPS, DOFS, EQUATIONS, build_model
 from railhunt.model import kernels
 from railhunt.model.sourcehash import GENERATED_DIR, REPO_ROOT, derivation_sources
+
+TESTS = Path(__file__).resolve().parent
 
 pytestmark = pytest.mark.derivation
 #: every model with the paper's tread contact, and the 6-DOF models with every other
@@ -45,16 +51,87 @@ MODELS = [(d, c, e, contact) for e in EQUATIONS for d in DOFS for c in CREEPS
 N_POINTS = 50
 
 
+#: where pytest's cache keeps the SymPy models' values at the tests' points (an .npz
+#: file a model)
+SYMBOLIC_VALUES = "railhunt-symbolic-values"
+#: the seeds of the points of the residual and beta test and of the Jacobian test
+RESIDUAL_SEED, JACOBIAN_SEED = 20261213, 7
+
+
 @pytest.fixture(scope="module", params=MODELS, ids=lambda m: f"dof{m[0]}_{m[1]}_{m[2]}_{m[3]}")
 def symbolic(request):
-    dof, creep, equations, contact = request.param
+    """The model's kernels and its SymPy model's values at the tests' points."""
+    k = kernels.load(*request.param)
+    return k, _symbolic_values(request.config, request.param, k)
+
+
+def _points(k, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The states and parameter vectors a test evaluates the model at, one per row."""
+    rng = np.random.default_rng(seed)
+    xs, ps = [], []
+    for n in range(N_POINTS):
+        xs.append(_state(k, rng, n))
+        ps.append(random_params(rng, tangent=(n % 5 == 0)))
+    return np.array(xs), np.array(ps)
+
+
+def _symbolic_values(config, case, k) -> dict[str, np.ndarray]:
+    """The SymPy model's names, residual, beta and Jacobian at the tests' points.
+
+    Building and evaluating the symbolic models takes most of these tests' time (18 CPU s
+    for the 22 models) and depends only on the inputs of the regeneration
+    (:func:`_regeneration_inputs`: the derivation's sources, railhunt's modules, the
+    generated files, the libraries' versions), SymEngine's version and these tests'
+    sources. A run keeps the values in pytest's cache under a hash of those, and a later
+    run with the same inputs compares the kernels with them (as the regeneration test
+    skips a regeneration it has done); any change to an input computes them again, and
+    so does a fresh clone or ``pytest --cache-clear``."""
+    dof, creep, equations, contact = case
+    key = _values_key()
+    path = None
+    cache = getattr(config, "cache", None)
+    if cache is not None:
+        path = cache.mkdir(SYMBOLIC_VALUES) / f"dof{dof}_{creep}_{equations}_{contact}.npz"
+        try:
+            with np.load(path) as saved:
+                if str(saved["key"]) == key:
+                    return {name: saved[name] for name in saved.files}
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+            pass  # none yet, or damaged: computed again
     model = build_model(dof, creep, equations, contact)
     expanded = model.expanded(model.residual)
-    f = sp.lambdify([model.states, model.params], expanded, modules="numpy", cse=True)
-    beta = sp.lambdify([model.states, model.params], model.expanded(model.creep_outputs),
-                       modules="numpy", cse=True)
-    return (model, kernels.load(dof, creep, equations, contact), f,
-            _symbolic_jacobian(model, expanded), beta)
+    args = [model.states, model.params]
+    f = sp.lambdify(args, expanded, modules="numpy", cse=True)
+    beta = sp.lambdify(args, model.expanded(model.creep_outputs), modules="numpy", cse=True)
+    J = _symbolic_jacobian(model, expanded)
+    xf, pf = _points(k, RESIDUAL_SEED)
+    xj, pj = _points(k, JACOBIAN_SEED)
+    values = {
+        "state_names": np.array(model.state_names), "param_names": np.array(model.param_names),
+        "x_f": xf, "p_f": pf, "x_J": xj, "p_J": pj,
+        "f": np.array([np.array(f(x, q), dtype=float) for x, q in zip(xf, pf)]),
+        "beta": np.array([np.array(beta(x, q), dtype=float) for x, q in zip(xf, pf)]),
+        "J": np.array([np.array(J(x, q), dtype=float) for x, q in zip(xj, pj)]),
+    }
+    if path is not None and _values_inputs() == key:  # unchanged while it ran
+        part = path.with_name(f"{path.stem}.{os.getpid()}.partial.npz")
+        np.savez(part, key=np.array(key), **values)
+        os.replace(part, path)  # whole or not at all, whatever runs beside it
+    return values
+
+
+@functools.lru_cache(maxsize=1)
+def _values_key() -> str:
+    """:func:`_values_inputs` when this process first asked."""
+    return _values_inputs()
+
+
+def _values_inputs() -> str:
+    h = hashlib.sha256(_regeneration_inputs().encode())
+    for path in (TESTS / "test_derivation.py", TESTS / "helpers.py"):
+        h.update(path.read_bytes())
+    h.update(metadata.version("symengine").encode())
+    return h.hexdigest()
 
 
 def _symbolic_jacobian(model, expanded):
@@ -83,32 +160,34 @@ def _state(k, rng, n: int) -> np.ndarray:
 
 
 def test_kernel_matches_lambdify(symbolic):
-    model, k, f, _, beta = symbolic
-    assert k.state_names == model.state_names and k.param_names == model.param_names
-    rng = np.random.default_rng(20261213)
+    k, ref = symbolic
+    assert list(k.state_names) == list(ref["state_names"])
+    assert list(k.param_names) == list(ref["param_names"])
     out, b = np.empty(k.n_states), np.empty(len(k.creep_names))
-    for n in range(N_POINTS):
-        x = _state(k, rng, n)
-        p = random_params(rng, tangent=(n % 5 == 0))
+    for x, p, f, beta in zip(ref["x_f"], ref["p_f"], ref["f"], ref["beta"]):
         k.residual(x, p, out)
-        ref = np.array(f(x, p), dtype=float)
         # relative to each entry, and to the vector's scale where an entry cancels
-        np.testing.assert_allclose(out, ref, rtol=1e-10, atol=1e-13 * np.abs(ref).max())
+        np.testing.assert_allclose(out, f, rtol=1e-10, atol=1e-13 * np.abs(f).max())
         k.beta(x, p, b)
-        np.testing.assert_allclose(b, np.array(beta(x, p), dtype=float), rtol=1e-10)
+        np.testing.assert_allclose(b, beta, rtol=1e-10)
 
 
 def test_jacobian_matches_symbolic_differentiation(symbolic):
     """The chain rule through alpha(beta) (or Polach's factor) agrees with SymEngine's
     diff of the expanded f."""
-    _, k, _, J, _ = symbolic
-    rng = np.random.default_rng(7)
+    k, ref = symbolic
     out = np.empty((k.n_states, k.n_states))
-    for n in range(N_POINTS):
-        x = _state(k, rng, n)
-        p = random_params(rng, tangent=(n % 5 == 0))
+    for x, p, J in zip(ref["x_J"], ref["p_J"], ref["J"]):
         k.jacobian(x, p, out)
-        assert jacobian_mismatch(out, np.array(J(x, p), dtype=float)) < 1e-10
+        assert jacobian_mismatch(out, J) < 1e-10
+
+
+def test_the_points_are_the_tests_seeds(symbolic):
+    """The values kept from an earlier run are at the points this run would take."""
+    k, ref = symbolic
+    for seed, x, p in ((RESIDUAL_SEED, "x_f", "p_f"), (JACOBIAN_SEED, "x_J", "p_J")):
+        xs, ps = _points(k, seed)
+        assert np.array_equal(xs, ref[x]) and np.array_equal(ps, ref[p])
 
 
 def test_unknown_symbol_stops_generation():
