@@ -11,6 +11,7 @@ import os
 import platform
 import shutil
 import subprocess
+import warnings
 import zipfile
 from importlib import metadata
 from pathlib import Path
@@ -91,13 +92,13 @@ def _symbolic_values(config, case, k) -> dict[str, np.ndarray]:
     path = None
     cache = getattr(config, "cache", None)
     if cache is not None:
-        path = cache.mkdir(SYMBOLIC_VALUES) / f"dof{dof}_{creep}_{equations}_{contact}.npz"
         try:
+            path = cache.mkdir(SYMBOLIC_VALUES) / f"dof{dof}_{creep}_{equations}_{contact}.npz"
             with np.load(path) as saved:
-                if str(saved["key"]) == key:
+                if str(saved["key"]) == key and _complete(saved, k):
                     return {name: saved[name] for name in saved.files}
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
-            pass  # none yet, or damaged: computed again
+            pass  # none yet, damaged, or no cache folder: computed again
     model = build_model(dof, creep, equations, contact)
     expanded = model.expanded(model.residual)
     args = [model.states, model.params]
@@ -115,14 +116,34 @@ def _symbolic_values(config, case, k) -> dict[str, np.ndarray]:
     }
     if path is not None and _values_inputs() == key:  # unchanged while it ran
         part = path.with_name(f"{path.stem}.{os.getpid()}.partial.npz")
-        np.savez(part, key=np.array(key), **values)
-        os.replace(part, path)  # whole or not at all, whatever runs beside it
+        try:
+            np.savez(part, key=np.array(key), **values)
+            os.replace(part, path)  # whole or not at all, whatever runs beside it
+        except OSError as exc:  # a full or read-only cache: the next run computes them
+            warnings.warn(f"the symbolic values were not kept in pytest's cache: {exc}")
+        finally:
+            part.unlink(missing_ok=True)
     return values
+
+
+#: what a kept file holds, and the leading size of its arrays of points
+_KEPT = ("state_names", "param_names", "x_f", "p_f", "x_J", "p_J", "f", "beta", "J")
+
+
+def _complete(saved, k) -> bool:
+    """Whether a kept file has every array, one row per point, of the model's sizes."""
+    if not set(_KEPT) <= set(saved.files):
+        return False
+    n = k.n_states
+    shapes = {"x_f": (N_POINTS, n), "x_J": (N_POINTS, n), "f": (N_POINTS, n),
+              "beta": (N_POINTS, len(k.creep_names)), "J": (N_POINTS, n, n)}
+    return all(saved[name].shape == shape for name, shape in shapes.items()) and \
+        len(saved["p_f"]) == len(saved["p_J"]) == N_POINTS
 
 
 @functools.lru_cache(maxsize=1)
 def _values_key() -> str:
-    """:func:`_values_inputs` when this process first asked."""
+    """:func:`_values_inputs` when this module was imported (:data:`_VALUES_KEY`)."""
     return _values_inputs()
 
 
@@ -132,6 +153,7 @@ def _values_inputs() -> str:
         h.update(path.read_bytes())
     h.update(metadata.version("symengine").encode())
     return h.hexdigest()
+
 
 
 def _symbolic_jacobian(model, expanded):
@@ -164,7 +186,7 @@ def test_kernel_matches_lambdify(symbolic):
     assert list(k.state_names) == list(ref["state_names"])
     assert list(k.param_names) == list(ref["param_names"])
     out, b = np.empty(k.n_states), np.empty(len(k.creep_names))
-    for x, p, f, beta in zip(ref["x_f"], ref["p_f"], ref["f"], ref["beta"]):
+    for x, p, f, beta in zip(ref["x_f"], ref["p_f"], ref["f"], ref["beta"], strict=True):
         k.residual(x, p, out)
         # relative to each entry, and to the vector's scale where an entry cancels
         np.testing.assert_allclose(out, f, rtol=1e-10, atol=1e-13 * np.abs(f).max())
@@ -177,7 +199,7 @@ def test_jacobian_matches_symbolic_differentiation(symbolic):
     diff of the expanded f."""
     k, ref = symbolic
     out = np.empty((k.n_states, k.n_states))
-    for x, p, J in zip(ref["x_J"], ref["p_J"], ref["J"]):
+    for x, p, J in zip(ref["x_J"], ref["p_J"], ref["J"], strict=True):
         k.jacobian(x, p, out)
         assert jacobian_mismatch(out, J) < 1e-10
 
@@ -256,6 +278,12 @@ def _regeneration_inputs() -> str:
                                               ("sympy", "mpmath", "jinja2", "numpy")]
     h.update(" ".join(versions).encode())
     return h.hexdigest()
+
+
+#: the inputs when this module was imported, with the derivation's modules it builds the
+#: SymPy models with: a source changed later (the suite runs for minutes) is not in the
+#: values kept under this key, as the check before saving finds
+_VALUES_KEY = _values_key()
 
 
 def test_generated_is_up_to_date(tmp_path, request):
