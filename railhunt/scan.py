@@ -53,9 +53,17 @@ def rows(dof: int, creep: str, params, speeds, equations: str = "paper",
                                   contact=contact))]
 
 
-def _print(results: dict[str, list[dict]], as_json: bool) -> None:
+def record(results: dict[str, list[dict]], params, equations: str, contact: str) -> dict:
+    """What ``--json`` prints: the case (the parameter values with their friction preset,
+    those at a default the paper does not give, the equations and contact law) and each
+    model's speeds (:func:`row`)."""
+    return {"params": params.as_dict(), "assumed": params.assumed(), "equations": equations,
+            "contact": contact, "models": results}
+
+
+def _print(results: dict[str, list[dict]], as_json: bool, args=None, params=None) -> None:
     if as_json:
-        print(json.dumps(results, indent=1))
+        print(json.dumps(record(results, params, args.equations, args.contact), indent=1))
         return
     for name, table in results.items():
         print(f"# {name}")
@@ -94,12 +102,12 @@ def _run(args) -> int:
                 table.append(row(v, r))
     except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM
         results = {name: table for name, table in results.items() if table}
-        _print(results, args.json)
+        _print(results, args.json, args, params)
         done = sum(len(t) for t in results.values())
         print(f"interrupted: {done} of {len(speeds) * len(models)} speeds computed, printed "
               "above" + ("; no figure written" if plot_path else ""), file=sys.stderr)
         return cli.interrupted_exit(exc)
-    _print(results, args.json)
+    _print(results, args.json, args, params)
     if plot_path:
         plot(plot_path, results, args.equations, params)
     return 0

@@ -49,6 +49,21 @@ def test_scan_table_and_plot(tmp_path, capsys):
     assert out.count("\n") > 14
 
 
+def test_scan_json_records_the_case(capsys):
+    """Like every command's JSON, the scan's names the parameters it ran with and the
+    friction preset they started from, beside each model's speeds."""
+    code, out, _ = run(scan.main, ["--dof", "6", "--creep", "linear", "--friction", "wet",
+                                   "--set", "Kpx=1.1e6", "--speed-range", "300:310",
+                                   "--step", "10", "--json"], capsys)
+    assert code == 0
+    doc = json.loads(out)
+    assert doc["params"]["friction"] == "wet" and doc["params"]["Kpx"] == 1.1e6
+    assert doc["params"]["mu"] == Parameters(friction="wet").values["mu"]
+    assert (doc["equations"], doc["contact"]) == ("paper", "tread")
+    assert isinstance(doc["assumed"], list)
+    assert [r["speed_kmh"] for r in doc["models"]["6-DOF linear"]] == [300.0, 310.0]
+
+
 def test_api_example():
     r = railhunt.critical_speed(dof=20, creep="nonlinear", params={"Kpx": 1.2e6})
     assert r.vcr_kmh is not None and r.params.values["Kpx"] == 1.2e6
