@@ -29,6 +29,7 @@ import railhunt
 from railhunt.model import kernels
 from railhunt.model.params import (
     FRICTION_PRESETS,
+    JOINT,
     CantWarning,
     ParameterError,
     Parameters,
@@ -354,7 +355,18 @@ def parameters(args, varied: dict | None = None, flag: str = "--vary") -> Parame
     if varied_unused:  # the first is named, as a parser names its first bad option
         name = varied_unused[0]
         raise ParameterError(f"{flag} {name}: {unused_text([name], contact)}")
-    params = build(args.track, args.params, args.set, getattr(args, "friction", None), varied)
+    friction = getattr(args, "friction", None)
+    try:
+        params = build(args.track, args.params, args.set, friction, varied)
+    except ParameterError as exc:
+        if not varied:
+            raise
+        if not JOINT.intersection(varied):  # the options' own fault, whatever the point
+            build(args.track, args.params, args.set, friction)
+        # else the first point's, named as check_combinations names a later one
+        shown = ", ".join(f"{k} = {v:g}" for k, v in varied.items())
+        unit = "design" if flag == "--dist" else "point"
+        raise ParameterError(f"{unit} 0 ({shown}): {exc}") from None
     unused = unused_by_vehicle(params.overrides, contact)
     if unused:
         warnings.warn(UnusedParameterWarning(

@@ -35,7 +35,7 @@ from derivation.model import (
     motions,
 )
 from derivation.symbols import TRUCKS, WHEELSETS
-from railhunt import critical, sweep
+from railhunt import critical, sample, sweep
 from railhunt.linear.search import critical_speed
 from railhunt.model import creepfn, kernels
 from railhunt.model.params import FRICTION_PRESETS, ParameterError, Parameters, build
@@ -302,3 +302,23 @@ def test_sweep_refuses_a_point_with_kS_above_kA(tmp_path, capsys):
     _, err = capsys.readouterr()
     assert code == 2 and "point 1 (kS = 0.6)" in err and "must not exceed kA" in err
     assert not (tmp_path / "s").exists() or not any((tmp_path / "s").iterdir())
+
+
+@pytest.mark.parametrize("main,args,named", [
+    (sweep.main, ["--vary", "kS=0.6,0.2"], "point 0 (kS = 0.6)"),
+    (sample.main, ["--dist", "kS=uniform:0.6:0.9", "--n", "4"], "design 0 (kS = "),
+])
+def test_a_first_point_with_kS_above_kA_is_named_as_the_others(main, args, named, tmp_path,
+                                                               capsys):
+    """The first point is checked with the options (its values replace the defaults they
+    would be checked with), and named as a later one is; an option wrong whatever the
+    point is the option's."""
+    code = main([*args, "--set", "kA=0.5", "--dof", "6", "--creep", "polach",
+                 "--out", str(tmp_path / "s")])
+    err = capsys.readouterr().err
+    assert code == 2 and named in err and "must not exceed kA" in err, err
+    assert not (tmp_path / "s").exists()
+    code = main([*args[:2], "--set", "kA=0.9", "--set", "Kpx=-5", "--dof", "6", "--creep",
+                 "polach", "--out", str(tmp_path / "t")] + args[2:])
+    err = capsys.readouterr().err
+    assert code == 2 and "Kpx" in err and "point 0" not in err and "design 0" not in err, err
