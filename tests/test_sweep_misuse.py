@@ -612,6 +612,10 @@ OTHER_SETTINGS = {
     "track": (BASE + ["--track", "tangent"], "--track curved, not tangent"),  # not R, phise
     "track and R": (BASE + ["--track", "tangent", "--set", "R=5000"],
                     "--track curved, not tangent; R = 6250 (--set or --params), not 5000"),
+    # the preset's parameters are named by --friction, not as --set values
+    "friction": (BASE + ["--friction", "dry"], "--friction (none), not dry"),
+    "friction and kS": (BASE + ["--friction", "dry", "--set", "kS=0.3"],
+                        "kS = 1 (--set or --params), not 0.3; --friction (none), not dry"),
     "two": (BASE + ["--contact", "flange", "--speed-range", "10:600"],
             "--contact tread, not flange; --speed-range 10:700, not 10:600"),
     "six": (_swap(_swap(BASE, "6", "6,14"), "Ksx=1e5", "Ksx=2e5")

@@ -33,7 +33,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from railhunt.model.params import TRACKS, ParameterError, table
+from railhunt.model.params import FRICTION_PRESETS, TRACKS, ParameterError, table
 from railhunt.studies import running
 
 RESULTS = "results.csv"
@@ -164,6 +164,17 @@ def _track_value(track, name: str):
     return "inf" if value == float("inf") else value
 
 
+def _friction_value(friction, name: str):
+    """The value the ``--friction`` preset ``friction`` (None: none) gives parameter
+    ``name`` (None: a parameter no preset sets)."""
+    if name not in FRICTION_PRESETS["dry"]:
+        return None
+    if friction in FRICTION_PRESETS:
+        return FRICTION_PRESETS[friction][name]
+    info = table().get(name)
+    return None if info is None else info.default
+
+
 def _profile_differences(old: dict, new: dict) -> list[str]:
     """What differs between two recorded profile contacts (``Parameters.as_dict()``'s
     ``profile``), entry by entry: a profile's points by their digests' first digits
@@ -206,9 +217,16 @@ def config_differences(old: dict, new: dict) -> list[str]:
                         for n in b if a[n] != b[n]]
         elif key == "params" and isinstance(a, dict) and isinstance(b, dict):
             tracks = old.get("track"), new.get("track")
+            frictions = a.get("friction"), b.get("friction")
             for n in b:
                 if n not in a or a[n] == b[n]:
                     continue  # absent: varied in one of them (named as --vary)
+                if n == "friction":
+                    out.append(f"--friction {a[n] or '(none)'}, not {b[n] or '(none)'}")
+                    continue
+                if frictions[0] != frictions[1] and (a[n], b[n]) == (
+                        _friction_value(frictions[0], n), _friction_value(frictions[1], n)):
+                    continue  # what the other --friction sets (named as --friction)
                 if n == "profile" and isinstance(a[n], dict) and isinstance(b[n], dict):
                     out += _profile_differences(a[n], b[n])
                     continue
