@@ -69,7 +69,8 @@ def summary(result: ModesResult, d: dict | None = None) -> str:
     v = result.params.values
     eqs = "" if result.equations == "paper" else f", {result.equations} equations"
     eqs += "" if result.contact == "tread" else f", {result.contact} contact"
-    lines = [f"{result.dof}-DOF, {result.creep} creep{eqs}, R = {v['R']:g} m, "
+    lines = [f"{result.dof}-DOF, {result.creep} creep{result.params.friction_text()}{eqs}, "
+             f"R = {v['R']:g} m, "
              f"phise = {v['phise']:g} rad: {result.n_modes} modes tracked at "
              f"{len(result.speeds)} speeds, {result.speeds[0]:g} to {result.speeds[-1]:g} km/h "
              f"(step {result.step:g} km/h)"]

@@ -281,7 +281,8 @@ def summary(sim: timedomain.Simulation, doc: dict) -> str:
     end = doc["ending"]
     speed = (f"{sim.start_kmh:g} km/h" if sim.rate_kmh_s == 0 else
              f"{sim.start_kmh:g} km/h at {sim.rate_kmh_s:+g} km/h/s")
-    lines = [f"{k.dof}-DOF, {k.creep} creep, {doc['model']['contact']} contact, {speed}, "
+    lines = [f"{k.dof}-DOF, {k.creep} creep{sim.params.friction_text()}, "
+             f"{doc['model']['contact']} contact, {speed}, "
              f"{sim.duration:g} s: {end['status']}"
              + ("" if end["status"] == "finished" else
                 f" at t = {end['t']:.6g} s ({end['speed_kmh']:.4g} km/h): {end['reason']}")]

@@ -296,6 +296,13 @@ def test_critical_with_a_preset_records_it(friction, capsys):
         assert "flange" in d["first_flagged_kmh"]
 
 
+def test_the_text_of_a_result_names_the_preset(capsys):
+    assert critical.main(["--dof", "6", "--creep", "polach", "--friction", "dry"]) == 0
+    assert capsys.readouterr().out.startswith("6-DOF, polach creep (dry rail), R = ")
+    assert critical.main(["--dof", "6", "--creep", "polach"]) == 0
+    assert capsys.readouterr().out.startswith("6-DOF, polach creep, R = ")
+
+
 def test_sweep_refuses_a_point_with_kS_above_kA(tmp_path, capsys):
     code = sweep.main(["--vary", "kS=0.2,0.6", "--set", "kA=0.5", "--dof", "6", "--creep",
                        "polach", "--out", str(tmp_path / "s")])

@@ -230,7 +230,7 @@ class CriticalResult:
         lo, _ = self.speed_range
         eqs = "" if self.equations == "paper" else f", {self.equations} equations"
         eqs += "" if self.contact == "tread" else f", {self.contact} contact"
-        lines = [f"{self.dof}-DOF, {self.creep} creep{eqs}, "
+        lines = [f"{self.dof}-DOF, {self.creep} creep{self.params.friction_text()}{eqs}, "
                  f"R = {self.params.values['R']:g} m, phise = {self.params.values['phise']:g} rad:"]
         if self.contact == "profile" and self.params.profile is not None:
             lines.append("  " + self.params.contact_line())

@@ -448,6 +448,11 @@ class Parameters:
         return [n for n, info in table().items()
                 if info.assumed and self.values[n] == info.default]
 
+    def friction_text(self) -> str:
+        """What a result's heading says of the friction preset the values started from:
+        ``" (dry rail)"``, or "" for none (the values as given)."""
+        return "" if self.friction is None else f" ({self.friction} rail)"
+
     def as_dict(self) -> dict[str, float | str | None]:
         """All values, JSON-safe (``R = inf`` as the string ``"inf"``), and the friction
         preset they started from (``"friction"``: "dry", "wet" or None)."""

@@ -245,7 +245,8 @@ class Diagram:
         d = self.as_dict()
         v = self.params.values
         eqs = "" if self.k.equations == "paper" else f", {self.k.equations} equations"
-        lines = [f"{self.k.dof}-DOF, {self.k.creep} creep{eqs}, {self.contact} contact, "
+        lines = [f"{self.k.dof}-DOF, {self.k.creep} creep{self.params.friction_text()}{eqs}, "
+                 f"{self.contact} contact, "
                  f"R = {v['R']:g} m, phise = {v['phise']:g} rad"]
         if self.contact == "profile" and self.params.profile is not None:
             lines.append("  " + self.params.contact_line())
