@@ -35,6 +35,7 @@ from railhunt.model.params import (
     Parameters,
     UnusedParameterWarning,
     build,
+    point_error,
     to_float,
     unused_by_vehicle,
     unused_text,
@@ -364,9 +365,8 @@ def parameters(args, varied: dict | None = None, flag: str = "--vary") -> Parame
         if not JOINT.intersection(varied):  # the options' own fault, whatever the point
             build(args.track, args.params, args.set, friction)
         # else the first point's, named as check_combinations names a later one
-        shown = ", ".join(f"{k} = {v:g}" for k, v in varied.items())
         unit = "design" if flag == "--dist" else "point"
-        raise ParameterError(f"{unit} 0 ({shown}): {exc}") from None
+        raise point_error(unit, 0, varied, exc) from None
     unused = unused_by_vehicle(params.overrides, contact)
     if unused:
         warnings.warn(UnusedParameterWarning(

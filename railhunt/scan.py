@@ -61,8 +61,8 @@ def record(results: dict[str, list[dict]], params, equations: str, contact: str)
             "contact": contact, "models": results}
 
 
-def _print(results: dict[str, list[dict]], as_json: bool, args=None, params=None) -> None:
-    if as_json:
+def _print(results: dict[str, list[dict]], args, params) -> None:
+    if args.json:
         print(json.dumps(record(results, params, args.equations, args.contact), indent=1))
         return
     for name, table in results.items():
@@ -102,12 +102,12 @@ def _run(args) -> int:
                 table.append(row(v, r))
     except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM
         results = {name: table for name, table in results.items() if table}
-        _print(results, args.json, args, params)
+        _print(results, args, params)
         done = sum(len(t) for t in results.values())
         print(f"interrupted: {done} of {len(speeds) * len(models)} speeds computed, printed "
               "above" + ("; no figure written" if plot_path else ""), file=sys.stderr)
         return cli.interrupted_exit(exc)
-    _print(results, args.json, args, params)
+    _print(results, args, params)
     if plot_path:
         plot(plot_path, results, args.equations, params)
     return 0

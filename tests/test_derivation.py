@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import filecmp
-import functools
 import hashlib
 import os
 import platform
@@ -88,7 +87,7 @@ def _symbolic_values(config, case, k) -> dict[str, np.ndarray]:
     skips a regeneration it has done); any change to an input computes them again, and
     so does a fresh clone or ``pytest --cache-clear``."""
     dof, creep, equations, contact = case
-    key = _values_key()
+    key = _VALUES_KEY
     path = None
     cache = getattr(config, "cache", None)
     if cache is not None:
@@ -139,12 +138,6 @@ def _complete(saved, k) -> bool:
               "beta": (N_POINTS, len(k.creep_names)), "J": (N_POINTS, n, n)}
     return all(saved[name].shape == shape for name, shape in shapes.items()) and \
         len(saved["p_f"]) == len(saved["p_J"]) == N_POINTS
-
-
-@functools.lru_cache(maxsize=1)
-def _values_key() -> str:
-    """:func:`_values_inputs` when this module was imported (:data:`_VALUES_KEY`)."""
-    return _values_inputs()
 
 
 def _values_inputs() -> str:
@@ -283,7 +276,7 @@ def _regeneration_inputs() -> str:
 #: the inputs when this module was imported, with the derivation's modules it builds the
 #: SymPy models with: a source changed later (the suite runs for minutes) is not in the
 #: values kept under this key, as the check before saving finds
-_VALUES_KEY = _values_key()
+_VALUES_KEY = _values_inputs()
 
 
 def test_generated_is_up_to_date(tmp_path, request):

@@ -106,6 +106,13 @@ class ParameterError(ValueError):
         self.arg = arg
 
 
+def point_error(unit: str, n: int, values: dict, exc: ParameterError) -> ParameterError:
+    """``exc`` about point (or design) ``n`` of a study, named by its varied ``values``:
+    ``point 2 (kS = 0.9): ...``."""
+    shown = ", ".join(f"{k} = {v:g}" for k, v in values.items())
+    return ParameterError(f"{unit} {n} ({shown}): {exc}")
+
+
 class UnusedParameterWarning(UserWarning):
     """A parameter set for a command that does not use it (the wheel-rail setup for the
     vehicle's idealised contact, a vehicle parameter for the contact geometry)."""

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 from railhunt.linear.analysis import EquilibriumError
 from railhunt.linear.search import critical_speed
-from railhunt.model.params import JOINT, SETUP, ParameterError, Parameters
+from railhunt.model.params import JOINT, SETUP, ParameterError, Parameters, point_error
 
 
 @dataclass(frozen=True)
@@ -75,8 +75,7 @@ def check_combinations(params: Parameters, names: tuple[str, ...], combos,
                 seen.add(setup)
                 point.contact_table()
         except ParameterError as exc:
-            shown = ", ".join(f"{k} = {v:g}" for k, v in zip(names, values))
-            raise ParameterError(f"{unit} {n} ({shown}): {exc}") from None
+            raise point_error(unit, n, dict(zip(names, values)), exc) from None
         checked.add(key)
         for i, done in single:
             done.add(values[i])
