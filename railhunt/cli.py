@@ -482,8 +482,11 @@ def run(body, ap: argparse.ArgumentParser, argv) -> int:
     args.__dict__.pop("_given_once", None)
     railhunt._command_started()  # from here a Ctrl-C is the command's (below)
     # SIGTERM (kill PID, timeout) raises KeyboardInterrupt as Ctrl-C does, so that every
-    # command cleans up after it alike; one that is ignored (nohup) stays so
-    terms = (signal.SIGTERM,) if signal.getsignal(signal.SIGTERM) == signal.SIG_DFL else ()
+    # command cleans up after it alike, and neither lands in numba's LLVM code
+    # (running.interruptible); one that is ignored (nohup) stays so
+    terms = tuple(s for s, default in ((signal.SIGINT, signal.default_int_handler),
+                                       (signal.SIGTERM, signal.SIG_DFL))
+                  if signal.getsignal(s) == default)
     from railhunt.model.compilenotice import first_compile_notice
     first_compile_notice()  # one line on stderr if this run compiles kernels
     try:

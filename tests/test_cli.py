@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 
 import pytest
 
@@ -239,6 +240,33 @@ def test_a_swallowed_sigterm_still_ends_the_command_as_interrupted(capsys):
     assert ran == [True]
     err = capsys.readouterr().err
     assert err.strip().splitlines()[-1] == "interrupted" and "Traceback" not in err
+
+
+def test_a_signal_in_llvm_code_is_raised_once_that_code_has_returned():
+    """A signal that arrives in llvmlite's code (a ctypes callback from LLVM while numba
+    loads a cached kernel) is raised at the next step of the first frame above it: that
+    code finishes its steps, the caller goes no further, and tracing is off again."""
+    import os
+    import signal
+
+    import llvmlite
+
+    from railhunt.studies import running
+    if sys.gettrace() is not None:
+        pytest.skip("a tracer (debugger, coverage) is on: the signal is raised at once")
+    # a function whose code is named as llvmlite's (no file is written)
+    where = os.path.join(os.path.dirname(llvmlite.__file__), "binding", "_callback.py")
+    source = ("def callback(steps):\n"
+              "    signal.raise_signal(signal.SIGTERM)\n"
+              "    steps.append('after the signal')\n")
+    namespace = {"signal": signal}
+    exec(compile(source, where, "exec"), namespace)
+    steps = []
+    with pytest.raises(running.Interrupted) as caught, running.interruptible(signal.SIGTERM):
+        namespace["callback"](steps)
+        steps.append("the caller went on")
+    assert steps == ["after the signal"] and caught.value.signum == signal.SIGTERM
+    assert sys.gettrace() is None
 
 
 def test_a_swallowed_sigterm_publishes_nothing(tmp_path):

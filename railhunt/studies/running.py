@@ -202,10 +202,11 @@ class Received:
     one's number (None while none has arrived).
 
     The handler records the signal before it raises, so an interruption is not lost
-    where the raised KeyboardInterrupt is: one that lands in a ctypes callback (numba
-    loading its cached kernels) is printed as "Exception ignored" and swallowed, and the
-    code that called back goes on, or fails with another exception (a SystemError "...
-    returned a result with an exception set"). A loop checks :meth:`check` after each
+    where the raised KeyboardInterrupt is: one that lands in a finalizer or a ctypes
+    callback other than llvmlite's (those are deferred, :func:`_deferred`) is printed as
+    "Exception ignored" and swallowed, and the code that called back goes on, or fails
+    with another exception (a SystemError "... returned a result with an exception
+    set"). A loop checks :meth:`check` after each
     step, and takes any exception while a signal is recorded for the interruption."""
 
     def __init__(self):
@@ -231,13 +232,61 @@ def check_interrupted() -> None:
         received.check()
 
 
+def _llvm_code() -> tuple[str, ...]:
+    """Where the code a KeyboardInterrupt must not land in lives, of the modules loaded:
+    llvmlite (its ctypes callbacks from C++, its steps that hand an LLVM object from
+    Python to C++) and numba's code generation that drives it."""
+    places = []
+    for name in ("llvmlite", "numba.core.codegen"):
+        module = sys.modules.get(name)
+        if module is not None and getattr(module, "__file__", None):
+            path = module.__file__
+            places.append(os.path.dirname(path) + os.sep if name == "llvmlite" else path)
+    return tuple(places)
+
+
+def _no_calls(frame, event, arg):
+    return None  # no new frame traced: only the one _deferred chose
+
+
+def _deferred(signum: int, frame) -> bool:
+    """Whether the signal ``signum``, which arrived while ``frame`` ran, is raised later:
+    if ``frame`` is numba's LLVM code (a cached kernel being loaded, a kernel compiled),
+    :class:`Interrupted` is raised at the next step of the first frame above it outside
+    that code, once LLVM's objects are whole again. Raised inside, it is swallowed (a
+    ctypes callback prints "Exception ignored" and goes on), or it leaves an LLVM object
+    that is freed twice: the process ends with SIGABRT or SIGSEGV, not with 128 + the
+    signal. Not while a debugger or coverage traces the process (Python has one trace
+    function a thread): then it is raised at once, as before."""
+    places = _llvm_code()
+    if not places or frame is None or sys.gettrace() is not None:
+        return False
+    caller = frame
+    while caller is not None and caller.f_code.co_filename.startswith(places):
+        caller = caller.f_back
+    if caller is frame or caller is None:
+        return False
+
+    def deliver(at, event, arg):
+        sys.settrace(None)
+        caller.f_trace = None
+        raise Interrupted(signum)
+
+    caller.f_trace_opcodes = True  # at its next opcode, not its next line
+    caller.f_trace = deliver
+    sys.settrace(_no_calls)  # turns tracing on for this thread: caller.f_trace is called
+    return True
+
+
 @contextmanager
 def interruptible(*signums: int):
     """Within the block each of ``signums`` (default SIGTERM) raises :class:`Interrupted`,
     so ``except KeyboardInterrupt`` cleans up after ``kill PID`` as after Ctrl-C. Yields
     a :class:`Received` that records the first signal (a KeyboardInterrupt swallowed by
-    a ctypes callback is not lost; the "Exception ignored" report of one is not printed).
-    The previous handlers are restored on leaving (no-op outside the main thread)."""
+    a finalizer is not lost; the "Exception ignored" report of one is not printed). One
+    that arrives in numba's LLVM code is raised once that code has returned
+    (:func:`_deferred`). The previous handlers are restored on leaving (no-op outside
+    the main thread)."""
     signums = signums or (signal.SIGTERM,)
     received = Received()
     if threading.current_thread() is not threading.main_thread():
@@ -247,7 +296,8 @@ def interruptible(*signums: int):
     def handler(signum, frame):
         if received.signum is None:
             received.signum = signum
-        raise Interrupted(signum)
+        if not _deferred(signum, frame):
+            raise Interrupted(signum)
 
     old_hook = sys.unraisablehook
 
