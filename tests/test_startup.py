@@ -119,17 +119,28 @@ def test_cli_run_gives_sigterm_back_to_the_command():
     assert seen and seen[0] not in (signal.SIG_DFL, railhunt._interrupted_at_start)
 
 
-def test_cli_run_gives_ctrl_c_back_to_the_command():
-    """Once a command's main() runs its body, Python's own handler is back: a Ctrl-C is a
-    KeyboardInterrupt the command handles itself (the sweep's names its journal)."""
+def test_cli_run_gives_ctrl_c_back_to_the_command(capsys):
+    """Once a command's main() runs its body, a Ctrl-C is a KeyboardInterrupt the command
+    handles itself (the sweep's names its journal), and cli.run ends it with 130;
+    Python's own handler is back after it."""
     seen = []
+
+    def body(args):
+        seen.append(signal.getsignal(signal.SIGINT))
+        try:
+            signal.raise_signal(signal.SIGINT)
+        except KeyboardInterrupt:
+            seen.append("KeyboardInterrupt")
+            raise
+
     old = signal.signal(signal.SIGINT, railhunt._interrupted_at_start)
     try:
-        assert cli.run(lambda args: seen.append(signal.getsignal(signal.SIGINT)),
-                       cli.ArgumentParser(), []) == 0
+        assert cli.run(body, cli.ArgumentParser(), []) == 130
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     finally:
         signal.signal(signal.SIGINT, old)
-    assert seen == [signal.default_int_handler]
+    assert seen[0] is not railhunt._interrupted_at_start and seen[1:] == ["KeyboardInterrupt"]
+    assert capsys.readouterr().err == "interrupted\n"
 
 
 LIBRARY_USES = {
