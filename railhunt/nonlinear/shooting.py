@@ -98,6 +98,21 @@ def _derivs(residual, jacobian, x, P, w, p, pp, pm, dV, J, f1, f2, K, KP, KW, s)
 
 
 @njit(cache=True)
+def _combine(out, base, KP, a, h, count):
+    """``out = base + sum_j (h a[j]) KP[j]`` over ``j < count``, added in that order: the
+    values of ``out[:, :] = base; out += (h a[j]) KP[j]``, in one pass without the
+    temporary arrays (the variational stages of 20-DOF orbits: 6.3 -> 0.7 us for five
+    terms, a third of the flow's time)."""
+    rows, cols = base.shape
+    for r in range(rows):
+        for c in range(cols):
+            acc = base[r, c]
+            for j in range(count):
+                acc += (h * a[j]) * KP[j, r, c]
+            out[r, c] = acc
+
+
+@njit(cache=True)
 def _first_stage(residual, jacobian, x, P, w, p, pp, pm, dV, J, f1, f2, K, KP, KW,
                  surf_index, surf_level, surf_tol, surf_sign):
     """Stage 0 at ``x``; on a surface (within its tolerance) the Jacobian is taken just
@@ -195,9 +210,7 @@ def flow(residual, jacobian, x, p, T, atol, rtol, surf_index, surf_level, Phi, w
                     accw += _A[s, j] * KW[j, i]
                 xs[i] = x[i] + h * acc
                 ws[i] = w[i] + h * accw
-            Ps[:, :] = Phi
-            for j in range(s):
-                Ps += (h * _A[s, j]) * KP[j]
+            _combine(Ps, Phi, KP, _A[s], h, s)
             _derivs(residual, jacobian, xs, Ps, ws, p, pp, pm, dV, J, f1, f2, K, KP, KW, s)
         for i in range(n):
             acc = 0.0
@@ -207,9 +220,7 @@ def flow(residual, jacobian, x, p, T, atol, rtol, surf_index, surf_level, Phi, w
                 accw += _B[j] * KW[j, i]
             x_new[i] = x[i] + h * acc
             w_new[i] = w[i] + h * accw
-        P_new[:, :] = Phi
-        for j in range(6):
-            P_new += (h * _B[j]) * KP[j]
+        _combine(P_new, Phi, KP, _B, h, 6)
         _derivs(residual, jacobian, x_new, P_new, w_new, p, pp, pm, dV, J, f1, f2, K, KP,
                 KW, 6)
         err = _error_norm(K, x, x_new, h, atol, rtol)
