@@ -42,3 +42,30 @@ def test_bautin_fold_and_multipliers_by_shooting():
     assert folds[0].T == pytest.approx(2 * math.pi, rel=1e-9)
     check_bautin_points(br.points)
     assert cycles.lowest_stable([br]).V == pytest.approx(-0.25, abs=1e-8)
+
+
+def test_a_models_kinematic_rows_are_taken_from_the_variations_not_multiplied():
+    """A generated model's state is [q; qdot], so the first half of J(x) P is the second
+    half of P: the flow that copies those rows (and multiplies only the others) gives
+    the monodromy matrix and dx(T)/dV of the flow that multiplies all of J(x) P, on the
+    6-DOF model with flange contact near its limit cycle (a switching surface crossed)."""
+    from railhunt.linear.analysis import Workspace
+    from railhunt.model import kernels
+    from railhunt.model.params import KMH, Parameters
+    from railhunt.nonlinear import timedomain
+
+    k = kernels.load(6, "nonlinear", contact="flange")
+    assert k.kinematic_rows == k.n_coords == k.n_states // 2
+    p = Parameters().vector(420 * KMH)
+    x0 = np.zeros(k.n_states)
+    x0[Workspace(k).lateral] = 0.006  # the wheelsets beyond their clearance, at rest
+    surfaces = timedomain.flange_surfaces(Workspace(k), p)
+    assert surfaces
+    copied = Shooting(k, np.full(k.n_states, 1e-3), 0.5, 10 * KMH, surfaces)
+    multiplied = Shooting(k, np.full(k.n_states, 1e-3), 0.5, 10 * KMH, surfaces)
+    multiplied.kinematic = 0
+    a = copied.integrate(x0, 0.5, p)
+    b = multiplied.integrate(x0, 0.5, p)
+    assert copied.last_stats["landings"] > 0  # the surface was crossed
+    for u, v in zip(a, b):
+        np.testing.assert_allclose(u, v, rtol=1e-12, atol=1e-15)

@@ -148,6 +148,12 @@ class Kernels:
     def n_coords(self) -> int:
         return len(self.state_names) // 2
 
+    @property
+    def kinematic_rows(self) -> int:
+        """The leading rows of the residual that are ``dq/dt = qdot`` exactly: every
+        model's state is ``[q; qdot]`` (derivation/model.py), so all of ``q``'s."""
+        return self.n_coords
+
 
 #: the kernels of a model, in the order of :class:`Kernels`' fields
 KINDS = ("residual", "jacobian", "beta", "creep_norms", "B", "C", "dfdp", "djvdp")

@@ -82,14 +82,22 @@ class ShootingError(CollocationError):
 
 
 @njit(cache=True)
-def _derivs(residual, jacobian, x, P, w, p, pp, pm, dV, J, f1, f2, K, KP, KW, s):
-    """Stage ``s``: ``K = f(x)``, ``KP = J(x) P``, ``KW = J(x) w + df/dV``."""
+def _derivs(residual, jacobian, x, P, w, p, pp, pm, dV, J, f1, f2, K, KP, KW, s, kin):
+    """Stage ``s``: ``K = f(x)``, ``KP = J(x) P``, ``KW = J(x) w + df/dV``. The first
+    ``kin`` rows of ``f`` are ``x[kin + i]`` (a mechanical model's ``dq/dt = qdot``):
+    their rows of ``J P`` are rows of ``P``, and only the others are multiplied."""
     n = x.size
     residual(x, p, K[s])
     jacobian(x, p, J)
     residual(x, pp, f1)
     residual(x, pm, f2)
-    KP[s] = np.dot(J, P)
+    if kin > 0:
+        for i in range(kin):
+            for j in range(n):
+                KP[s, i, j] = P[kin + i, j]
+        KP[s, kin:] = np.dot(J[kin:], P)
+    else:
+        KP[s] = np.dot(J, P)
     for i in range(n):
         acc = (f1[i] - f2[i]) / (2.0 * dV)
         for j in range(n):
@@ -114,7 +122,7 @@ def _combine(out, base, KP, a, h, count):
 
 @njit(cache=True)
 def _first_stage(residual, jacobian, x, P, w, p, pp, pm, dV, J, f1, f2, K, KP, KW,
-                 surf_index, surf_level, surf_tol, surf_sign):
+                 surf_index, surf_level, surf_tol, surf_sign, kin):
     """Stage 0 at ``x``; on a surface (within its tolerance) the Jacobian is taken just
     on the side the orbit moves into (the flow is continuous there, its Jacobian not)."""
     residual(x, p, K[0])
@@ -125,14 +133,14 @@ def _first_stage(residual, jacobian, x, P, w, p, pp, pm, dV, J, f1, f2, K, KP, K
         if abs(x[i] - surf_level[j]) <= surf_tol[j]:
             xe[i] = surf_level[j] + surf_sign[j] * 4.0 * surf_tol[j]
     f0 = K[0].copy()
-    _derivs(residual, jacobian, xe, P, w, p, pp, pm, dV, J, f1, f2, K, KP, KW, 0)
+    _derivs(residual, jacobian, xe, P, w, p, pp, pm, dV, J, f1, f2, K, KP, KW, 0, kin)
     K[0] = f0
 
 
 @_on_first_call(types.int64(RESIDUAL, JACOBIAN, F8V, F8V, types.float64, F8V, types.float64,
-                            I8V, F8V, F8M, F8V, F8V, types.int64))
+                            I8V, F8V, F8M, F8V, F8V, types.int64, types.int64))
 def flow(residual, jacobian, x, p, T, atol, rtol, surf_index, surf_level, Phi, w, work,
-         max_steps):
+         max_steps, kin):
     """Integrate ``x`` over ``[0, T]`` at the fixed parameters ``p`` with the
     variational equations (module doc, 1. and 2.).
 
@@ -140,6 +148,8 @@ def flow(residual, jacobian, x, p, T, atol, rtol, surf_index, surf_level, Phi, w
         x: the start; overwritten with ``x(T)``.
         Phi: out, ``dx(T)/dx0``; w: out, ``dx(T)/dV`` (V = ``p[-1]``).
         work: in ``work[0]`` a first step (0: chosen); out the counts ``W_*``.
+        kin: the first ``kin`` rows of the right-hand side are ``x[kin + i]`` (0: none
+            known).
 
     Returns:
         an :data:`railhunt.nonlinear.integrate.STATUS` code.
@@ -172,7 +182,7 @@ def flow(residual, jacobian, x, p, T, atol, rtol, surf_index, surf_level, Phi, w
     for j in range(n_surf):
         surf_tol[j] = EVENT_FRACTION * (atol[surf_index[j]] + rtol * abs(surf_level[j]))
     _first_stage(residual, jacobian, x, Phi, w, p, pp, pm, dV, J, f1, f2, K, KP, KW,
-                 surf_index, surf_level, surf_tol, surf_sign)
+                 surf_index, surf_level, surf_tol, surf_sign, kin)
     for i in range(n):
         if not math.isfinite(x[i]) or not math.isfinite(K[0, i]):
             return integrate.NOT_FINITE
@@ -211,7 +221,8 @@ def flow(residual, jacobian, x, p, T, atol, rtol, surf_index, surf_level, Phi, w
                 xs[i] = x[i] + h * acc
                 ws[i] = w[i] + h * accw
             _combine(Ps, Phi, KP, _A[s], h, s)
-            _derivs(residual, jacobian, xs, Ps, ws, p, pp, pm, dV, J, f1, f2, K, KP, KW, s)
+            _derivs(residual, jacobian, xs, Ps, ws, p, pp, pm, dV, J, f1, f2, K, KP, KW, s,
+                    kin)
         for i in range(n):
             acc = 0.0
             accw = 0.0
@@ -222,7 +233,7 @@ def flow(residual, jacobian, x, p, T, atol, rtol, surf_index, surf_level, Phi, w
             w_new[i] = w[i] + h * accw
         _combine(P_new, Phi, KP, _B, h, 6)
         _derivs(residual, jacobian, x_new, P_new, w_new, p, pp, pm, dV, J, f1, f2, K, KP,
-                KW, 6)
+                KW, 6, kin)
         err = _error_norm(K, x, x_new, h, atol, rtol)
         if not math.isfinite(err):
             work[W_REJECTED] += 1
@@ -251,7 +262,7 @@ def flow(residual, jacobian, x, p, T, atol, rtol, surf_index, surf_level, Phi, w
         w[:] = w_new
         if landed >= 0:
             _first_stage(residual, jacobian, x, Phi, w, p, pp, pm, dV, J, f1, f2, K, KP, KW,
-                         surf_index, surf_level, surf_tol, surf_sign)
+                         surf_index, surf_level, surf_tol, surf_sign, kin)
         else:
             K[0] = K[6]
             KP[0] = KP[6]
@@ -298,6 +309,9 @@ class Shooting:
         self.s_level = np.array([float(c) for _, c in self.surfaces], dtype=np.float64)
         #: Newton's convergence test: a step this small (weighted norm) is the last
         self.step_tol = max(1e-9, 100 * self.rtol)
+        #: the leading rows of the right-hand side that are ``dq/dt = qdot`` (every
+        #: generated model: its state is ``[q; qdot]``); 0 for other systems
+        self.kinematic = int(getattr(k, "kinematic_rows", 0))
         self.Phi = np.eye(n)
         self._orbits: dict[bytes, Orbit] = {}
         self.last_stats = {}
@@ -318,7 +332,7 @@ class Shooting:
         if not (T > 0 and math.isfinite(T)):
             raise ShootingError(f"the period is not positive ({T:g} s)")
         status = flow(self.k.residual, self.k.jacobian, x, q, float(T), self.atol, self.rtol,
-                      self.s_index, self.s_level, Phi, w, work, MAX_STEPS)
+                      self.s_index, self.s_level, Phi, w, work, MAX_STEPS, self.kinematic)
         if status != integrate.FINISHED:
             raise ShootingError(f"the flow over one period: {integrate.STATUS[status]}")
         self.last_stats = {"steps": int(work[W_STEPS]), "rejected": int(work[W_REJECTED]),
