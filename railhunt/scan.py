@@ -123,7 +123,7 @@ def plot(path: Path, results: dict[str, list[dict]], equations: str | None = Non
                [np.nan if r["max_real"] is None else r["max_real"] for r in table],
                "nonlinear" in name) for name, table in results.items()]
     title = pl.case_title(list(results), equations,
-                          None if params is None else params.values)
+                          None if params is None else params.as_dict())
     pl.save(pl.max_real_figure(series, title), path)
 
 

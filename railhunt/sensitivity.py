@@ -119,7 +119,9 @@ def plot(path, rows: list[Sensitivity], args, vcr_kmh: float) -> None:
     ax.set_yticks(range(len(rows)), [r.name for r in rows], fontsize=8)
     ax.axvline(0.0, color="k", lw=0.8)
     ax.set_xlabel("elasticity (p / Vcr) dVcr/dp")
-    ax.set_title(f"{args.dof}-DOF {args.creep}: sensitivities at Vcr = {vcr_kmh:.2f} km/h "
+    from railhunt.model.params import friction_text
+    preset = friction_text(getattr(args, "friction", None))
+    ax.set_title(f"{args.dof}-DOF {args.creep}{preset}: sensitivities at Vcr = {vcr_kmh:.2f} km/h "
                  "(blue raises Vcr)", fontsize=9)
     ax.grid(axis="x", alpha=0.3)
     fig.tight_layout()

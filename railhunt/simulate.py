@@ -265,7 +265,7 @@ def plot(path: Path, sim: timedomain.Simulation) -> None:
             ax.invert_xaxis()  # read in the ramp's direction
     end = sim.ending()
     k = sim.k
-    title = (f"{k.dof}-DOF {k.creep} creep, {k.contact} contact, "
+    title = (f"{k.dof}-DOF {k.creep} creep{sim.params.friction_text()}, {k.contact} contact, "
              + (f"{sim.start_kmh:g} km/h" if not ramp else
                 f"ramp from {sim.start_kmh:g} km/h at {sim.rate_kmh_s:g} km/h/s"))
     if end["status"] != "finished":

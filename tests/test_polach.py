@@ -303,6 +303,20 @@ def test_the_text_of_a_result_names_the_preset(capsys):
     assert capsys.readouterr().out.startswith("6-DOF, polach creep, R = ")
 
 
+def test_the_titles_of_the_plots_name_the_preset():
+    """The plots' titles say what the text says: a sweep's and a scan's (from the values
+    with their preset, as a study's record keeps them), and the modes' plots."""
+    from types import SimpleNamespace
+
+    from railhunt.report import modeplots, plotting
+    dry, none = build(friction="dry"), build()
+    title = plotting.case_title(["6-DOF, polach creep"], None, dry.as_dict())
+    assert title.startswith("6-DOF, polach creep (dry rail); ")
+    assert "rail)" not in plotting.case_title(["6-DOF, polach creep"], None, none.as_dict())
+    for params, named in ((dry, "polach creep (dry rail), R = "), (none, "polach creep, R = ")):
+        assert named in modeplots._title(SimpleNamespace(dof=6, creep="polach", params=params))
+
+
 def test_sweep_refuses_a_point_with_kS_above_kA(tmp_path, capsys):
     code = sweep.main(["--vary", "kS=0.2,0.6", "--set", "kA=0.5", "--dof", "6", "--creep",
                        "polach", "--out", str(tmp_path / "s")])

@@ -342,6 +342,12 @@ def cant_on_straight(R: float, phise: float) -> str | None:
     return None
 
 
+def friction_text(friction: str | None) -> str:
+    """What a heading or a plot's title says of the friction preset ``friction``:
+    ``" (dry rail)"``, or "" for none."""
+    return "" if friction is None else f" ({friction} rail)"
+
+
 @dataclass(frozen=True)
 class Parameters:
     """A full, validated parameter set. ``R = inf`` without ``phise`` among the
@@ -458,7 +464,7 @@ class Parameters:
     def friction_text(self) -> str:
         """What a result's heading says of the friction preset the values started from:
         ``" (dry rail)"``, or "" for none (the values as given)."""
-        return "" if self.friction is None else f" ({self.friction} rail)"
+        return friction_text(self.friction)
 
     def as_dict(self) -> dict[str, float | str | None]:
         """All values, JSON-safe (``R = inf`` as the string ``"inf"``), and the friction

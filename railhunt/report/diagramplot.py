@@ -34,7 +34,8 @@ def plot(d: Diagram, path) -> None:
         ax.set_xlabel("speed (km/h)")
         ax.set_ylabel(f"{LEADING} (mm)")
     nl = d.nonlinear_vcr_kmh
-    axes[0, 0].set_title(f"{d.k.dof}-DOF {d.k.creep}, {d.contact} contact: eigenvalue Vcr "
+    axes[0, 0].set_title(f"{d.k.dof}-DOF {d.k.creep}{d.params.friction_text()}, {d.contact} "
+                         "contact: eigenvalue Vcr "
                          f"{d.eigenvalue_vcr_kmh or math.nan:.1f} km/h, nonlinear Vcr "
                          + ("not found" if nl is None else f"{nl:.1f} km/h"), fontsize=9)
     plotting.legend_below(axes[-1, 0])

@@ -61,7 +61,8 @@ def _legend_below(fig, ax, handles=None, title: str = "least damped modes") -> N
 
 def _title(result) -> str:
     v = result.params.values
-    return f"{result.dof}-DOF, {result.creep} creep, R = {v['R']:g} m"
+    return (f"{result.dof}-DOF, {result.creep} creep{result.params.friction_text()}, "
+            f"R = {v['R']:g} m")
 
 
 def _finish(ax, result, ylabel: str) -> None:

@@ -94,11 +94,14 @@ def max_real_figure(series, title: str = ""):
 
 def case_title(models, equations: str | None, values: dict | None,
                varied=(), phise_at_inf: float | None = None) -> str:
-    """Which case a plot shows: models, equations, track, and every parameter that is
-    not at its default (``values``: all parameter values; ``varied``: names on an axis;
-    ``phise_at_inf``: where R is varied to inf, the superelevation there, 0 unless set).
+    """Which case a plot shows: models, the friction preset, equations, track, and every
+    parameter that is not at its default (``values``: all parameter values, and the
+    preset as ``"friction"`` if they hold it, as ``Parameters.as_dict`` gives them;
+    ``varied``: names on an axis; ``phise_at_inf``: where R is varied to inf, the
+    superelevation there, 0 unless set).
     """
-    parts = [", ".join(models)]
+    from railhunt.model.params import friction_text
+    parts = [", ".join(models) + friction_text((values or {}).get("friction"))]
     if equations:
         parts.append(f"{equations} equations")
     if values is None:
