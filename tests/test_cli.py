@@ -242,10 +242,18 @@ def test_a_swallowed_sigterm_still_ends_the_command_as_interrupted(capsys):
     assert err.strip().splitlines()[-1] == "interrupted" and "Traceback" not in err
 
 
-def test_a_signal_in_llvm_code_is_raised_once_that_code_has_returned():
+def _named_as(module_file: str, source: str, namespace: dict) -> dict:
+    """``source`` compiled as if it were the file ``module_file`` (no file is written)."""
+    exec(compile(source, module_file, "exec"), namespace)
+    return namespace
+
+
+@pytest.mark.parametrize("signals", [1, 2])
+def test_a_signal_in_llvm_code_is_raised_once_that_code_has_returned(signals):
     """A signal that arrives in llvmlite's code (a ctypes callback from LLVM while numba
     loads a cached kernel) is raised at the next step of the first frame above it: that
-    code finishes its steps, the caller goes no further, and tracing is off again."""
+    code finishes its steps, the caller goes no further, and tracing is off again; a
+    second signal meanwhile (Ctrl-C twice) goes with the first."""
     import os
     import signal
 
@@ -254,19 +262,45 @@ def test_a_signal_in_llvm_code_is_raised_once_that_code_has_returned():
     from railhunt.studies import running
     if sys.gettrace() is not None:
         pytest.skip("a tracer (debugger, coverage) is on: the signal is raised at once")
-    # a function whose code is named as llvmlite's (no file is written)
     where = os.path.join(os.path.dirname(llvmlite.__file__), "binding", "_callback.py")
-    source = ("def callback(steps):\n"
-              "    signal.raise_signal(signal.SIGTERM)\n"
-              "    steps.append('after the signal')\n")
-    namespace = {"signal": signal}
-    exec(compile(source, where, "exec"), namespace)
+    code = _named_as(where, "def callback(steps, signals):\n"
+                            "    for i in range(signals):\n"
+                            "        signal.raise_signal(signal.SIGTERM)\n"
+                            "        steps.append(f'after signal {i}')\n", {"signal": signal})
     steps = []
     with pytest.raises(running.Interrupted) as caught, running.interruptible(signal.SIGTERM):
-        namespace["callback"](steps)
+        code["callback"](steps, signals)
         steps.append("the caller went on")
-    assert steps == ["after the signal"] and caught.value.signum == signal.SIGTERM
-    assert sys.gettrace() is None
+    assert steps == [f"after signal {i}" for i in range(signals)]
+    assert caught.value.signum == signal.SIGTERM and sys.gettrace() is None
+
+
+def test_a_signal_in_numbas_callback_from_llvm_code_waits_for_that_code():
+    """llvmlite calls back into numba between its own steps (the LLVM lock's callbacks,
+    numba's events): a signal that arrives there is raised once llvmlite's code, the
+    outermost of it on the stack, has returned."""
+    import os
+    import signal
+
+    import llvmlite
+    import numba.core.event
+
+    from railhunt.studies import running
+    if sys.gettrace() is not None:
+        pytest.skip("a tracer (debugger, coverage) is on: the signal is raised at once")
+    event = _named_as(numba.core.event.__file__, "def end_event(steps):\n"
+                      "    signal.raise_signal(signal.SIGTERM)\n"
+                      "    steps.append('the event ended')\n", {"signal": signal})
+    where = os.path.join(os.path.dirname(llvmlite.__file__), "binding", "_ffi_call.py")
+    llvm = _named_as(where, "def call(steps):\n"
+                            "    end_event(steps)\n"
+                            "    steps.append('the object detached')\n",
+                     {"end_event": event["end_event"]})
+    steps = []
+    with pytest.raises(running.Interrupted), running.interruptible(signal.SIGTERM):
+        llvm["call"](steps)
+        steps.append("the caller went on")
+    assert steps == ["the event ended", "the object detached"] and sys.gettrace() is None
 
 
 def test_a_swallowed_sigterm_publishes_nothing(tmp_path):

@@ -251,20 +251,29 @@ def _no_calls(frame, event, arg):
 
 def _deferred(signum: int, frame) -> bool:
     """Whether the signal ``signum``, which arrived while ``frame`` ran, is raised later:
-    if ``frame`` is numba's LLVM code (a cached kernel being loaded, a kernel compiled),
-    :class:`Interrupted` is raised at the next step of the first frame above it outside
-    that code, once LLVM's objects are whole again. Raised inside, it is swallowed (a
+    if ``frame`` is in numba's LLVM code or called from it (a cached kernel being loaded,
+    a kernel compiled), :class:`Interrupted` is raised at the next step of the frame that
+    called the outermost of that code, once LLVM's objects are whole again; a second
+    signal meanwhile goes with the first. Raised inside, it is swallowed (a
     ctypes callback prints "Exception ignored" and goes on), or it leaves an LLVM object
     that is freed twice: the process ends with SIGABRT or SIGSEGV, not with 128 + the
     signal. Not while a debugger or coverage traces the process (Python has one trace
     function a thread): then it is raised at once, as before."""
+    if sys.gettrace() is _no_calls:
+        return True  # one is deferred already: it is raised there, this one with it
     places = _llvm_code()
     if not places or frame is None or sys.gettrace() is not None:
         return False
-    caller = frame
-    while caller is not None and caller.f_code.co_filename.startswith(places):
-        caller = caller.f_back
-    if caller is frame or caller is None:
+    # the outermost frame of that code on the stack: llvmlite calls back into numba
+    # (its LLVM lock's callbacks, numba's events) between its own steps
+    outermost = None
+    f = frame
+    while f is not None:
+        if f.f_code.co_filename.startswith(places):
+            outermost = f
+        f = f.f_back
+    caller = None if outermost is None else outermost.f_back
+    if caller is None:
         return False
 
     def deliver(at, event, arg):
