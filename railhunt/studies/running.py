@@ -206,8 +206,8 @@ class Received:
     callback other than llvmlite's (those are deferred, :func:`_deferred`) is printed as
     "Exception ignored" and swallowed, and the code that called back goes on, or fails
     with another exception (a SystemError "... returned a result with an exception
-    set"). A loop checks :meth:`check` after each
-    step, and takes any exception while a signal is recorded for the interruption."""
+    set"). A loop checks :meth:`check` after each step, and takes any exception while a
+    signal is recorded for the interruption."""
 
     def __init__(self):
         self.signum: int | None = None
